@@ -63,6 +63,10 @@ def _format(value: Any) -> str:
     return str(value)
 
 
+def _format_list(values: Sequence[float]) -> str:
+    return "[" + ", ".join(_format(float(v)) for v in values) + "]"
+
+
 def print_table(rows: list[dict[str, Any]], columns: Sequence[str]) -> None:
     cells = [[_format(row.get(c, "")) for c in columns] for row in rows]
     widths = [max(len(c), *(len(r[i]) for r in cells)) for i, c in enumerate(columns)]
@@ -100,13 +104,15 @@ def command_plan(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(_json_safe(rows), indent=2))
     else:
-        columns = (("case", "config") if args.case == "ablation" else ()) + TABLE_COLUMNS
+        columns = (("case", "config") if args.case in ("ablation", "lane-change-jerk") else ()) + TABLE_COLUMNS
         print_table(rows, columns)
         for row in rows:
             if row["planner"] == "ttc-double-quintic":
-                print(f"ttc-double-quintic on {row['case']}/{row['config']}: status {row['status']}, "
-                      f"durations {row['durations_s']} s, start delay {row['start_delay_s']} s, "
-                      f"junction ratios {row['junction_ratios']}, cost {_format(row['cost'])}")
+                terms = ", ".join(f"{name} {_format(value)}" for name, value in row["cost_terms"].items())
+                print(f"ttc-double-quintic on {row['case']}/{row['config']}: status {row['status']}"
+                      f"{'' if row['feasible'] else ' (NO collision-free plan)'}, delays {row['delays_s']} s, "
+                      f"durations {row['durations_s']} s, target speeds {_format_list(row['target_speeds_m_s'])} m/s, "
+                      f"junction ratios {row['junction_ratios']}; cost {terms}")
         if out is not None:
             print(f"figures and plan.json written to {out}/")
     return 0

@@ -21,22 +21,30 @@ def run(*args: str) -> subprocess.CompletedProcess[str]:
 def test_plan_json_has_every_key_and_the_paper_rows(tmp_path: Path) -> None:
     done = run("plan", "lane-change-jerk", "--json", "--out", str(tmp_path))
     assert done.returncode == 0, done.stderr
-    rows = {row["planner"]: row for row in json.loads(done.stdout)}
-    assert set(rows) == {"ttc-double-quintic", "double-quintic", "quintic", "bezier", "bspline"}
+    rows = {(row["config"], row["planner"]): row for row in json.loads(done.stdout)}
+    planners = {"ttc-double-quintic", "double-quintic", "quintic", "bezier", "bspline"}
+    assert set(rows) == {(config, name) for config in ("free-duration", "fixed-T5") for name in planners}
     for row in rows.values():
         assert set(PLAN_STUDY_COLUMNS) <= set(row)
-    quintic, improved = rows["quintic"], rows["ttc-double-quintic"]
+        assert {"jerk", "safety", "time", "longitudinal", "total"} <= set(row["cost_terms"]) or \
+            row["planner"] != "ttc-double-quintic"
+    quintic = rows["fixed-T5", "quintic"]
     # the paper's traditional column (Table 6) to three significant figures
     assert f"{quintic['max_lat_jerk_m_s3']:.3g}" == "8.64"
     assert f"{quintic['rms_lat_jerk_m_s3']:.3g}" == "4.02"
     assert 0.0123 <= quintic["max_curvature_1_m"] < 0.0124
-    # the improved planner: no TTC violation, lower peak and RMS jerk than the closed form
-    assert improved["ttc_violations"] == 0
-    assert improved["max_lat_jerk_m_s3"] < quintic["max_lat_jerk_m_s3"]
-    assert improved["rms_lat_jerk_m_s3"] < quintic["rms_lat_jerk_m_s3"]
+    # at equal duration (T = 5 s, no conflict) the improved planner is the closed form: nothing beats the
+    # minimum-jerk bound 720 D^2 / T^5 (RMS >= 3.86 m/s3)
+    fixed = rows["fixed-T5", "ttc-double-quintic"]
+    assert fixed["duration_s"] == 5.0
+    assert fixed["rms_lat_jerk_m_s3"] == pytest.approx(quintic["rms_lat_jerk_m_s3"], rel=1e-9)
+    # with a free duration it stretches T to meet the comfort bounds: lower jerk, labelled as such
+    free = rows["free-duration", "ttc-double-quintic"]
+    assert free["ttc_violations"] == 0 and free["duration_s"] > 5.0
+    assert free["max_lat_jerk_m_s3"] <= 6.0 + 1e-9 and free["rms_lat_jerk_m_s3"] < quintic["rms_lat_jerk_m_s3"]
     figures = sorted(p.name for p in tmp_path.glob("*.png"))
-    assert {"lane-change-jerk-paper-trajectory.png", "lane-change-jerk-paper-ttc.png",
-            "lane-change-jerk-paper-jerk.png", "lane-change-jerk-paper-gap.png"} <= set(figures)
+    assert {"lane-change-jerk-free-duration-trajectory.png", "lane-change-jerk-fixed-T5-ttc.png",
+            "lane-change-jerk-fixed-T5-jerk.png", "lane-change-jerk-free-duration-gap.png"} <= set(figures)
     assert json.loads((tmp_path / "plan.json").read_text())[0]["planner"] == "ttc-double-quintic"
 
 

@@ -166,7 +166,11 @@ def check_boundary_conditions(name: str, parameters: PlannerParameters, request:
     if name == OPTIMISER:
         (duration,) = result.report.durations_s
         assert any(duration == round(scale * nominal, 9) for scale in parameters.duration_scales)
-        assert result.report.start_delay_s == 0.0  # the default search has no extra delay
+        (searched_delay,) = result.report.delays_s  # the search may wait, by one of its delays, at rest only
+        assert any(abs(searched_delay - d) < 1e-9 for d in {round(x / parameters.sample_dt_s) * parameters.sample_dt_s
+                                                            for x in parameters.start_delays_s})
+        assert searched_delay == 0.0 or (delay > 0 or at_rest(ego))
+        delay += searched_delay
     else:
         duration = nominal
         assert result.report.durations_s == (nominal,)
@@ -187,6 +191,8 @@ def check_boundary_conditions(name: str, parameters: PlannerParameters, request:
         assert np.all(np.abs(left - right) <= allowed), (lateral.breaks[piece + 1], left, right)
     # the speed plan: starts at the ego state, never reverses, never exceeds its clip
     longitudinal = result.trajectory.longitudinal
+    if name == OPTIMISER:  # a searched speed change starts at the ego's acceleration too
+        assert longitudinal.state(0.0)[2] == pytest.approx(ego.acceleration, rel=1e-12, abs=1e-12)
     assert longitudinal.end_time == pytest.approx(lateral.end_time, rel=1e-12)
     assert longitudinal.state(0.0)[:2] == pytest.approx((ego.s, ego.speed), rel=1e-12, abs=1e-12)
     speed = longitudinal.evaluate(fine_times(longitudinal), 1)

@@ -70,11 +70,37 @@ def test_penalty_on_with_obstacle_in_the_way_gives_fewer_violations_than_the_clo
     closed_v = car_following_violations(closed, request, parameters.t_safe_s)
     assert closed_v > 0
     assert improved_v < closed_v
-    assert improved.report.status.split(",")[0] in ("optimal", "converged")
-    assert improved.report.iterations >= 1
-    first = improved.report.cost_history[0]   # the first lane change is where the conflict is
-    assert len(first) >= 1
-    assert all(later <= earlier for earlier, later in zip(first, first[1:]))  # monotone (trust region)
+    assert improved.report.feasible
+
+
+def test_scp_with_the_euclidean_model_iterates_rejects_a_step_and_only_ever_descends() -> None:
+    """A case (found by a seeded search) where the linearised Euclidean TTC misleads the first steps: the
+    trust region must reject at least one step, and every accepted iterate lowers the true cost."""
+    speed = 20.38679834095676
+    parameters = PlannerParameters(ttc_model="euclidean", lambda_ttc=50.0, max_lat_jerk_m_s3=10.0,
+                                   max_lat_acc_m_s2=4.0)
+    obstacles = (ObstacleState(8.223113799119066, 0.0, 14.596285187740207),
+                 ObstacleState(-18.42656731167814, 3.5, 22.579286432665683))
+    longitudinal = longitudinal_profile(0.0, speed, horizon_s=12.0)
+    problem = TransitionProblem(parameters, EgoState(speed=speed), longitudinal, obstacles, (0.0, 0.0, 0.0), 3.5,
+                                0.0, 5.422268343123884, 0.5)
+    outcome = sequential_convex(problem, SHARED_CACHE)
+    assert outcome.feasible and outcome.iterations >= 2 and outcome.rejected >= 1
+    assert len(outcome.history) >= 3
+    assert all(later < earlier for earlier, later in zip(outcome.history, outcome.history[1:]))
+    assert outcome.cost == pytest.approx(problem.cost(outcome.z)) and outcome.cost < problem.cost(problem.closed_form_z)
+
+
+def test_euclidean_ttc_against_a_hand_computed_encounter() -> None:
+    """Ego at the origin, 20 m/s along s; obstacle 30 m ahead, 4 m to the left, 10 m/s along s and 1 m/s
+    towards the ego: p = (30, 4), w = (-10, -1), p.w = -304, |p|^2 = 916, TTC = 916 / 304 = 3.0132 s."""
+    ttc = safety.euclidean_ttc(np.array([0.0]), np.array([0.0]), np.array([20.0]), np.array([0.0]),
+                               np.array([30.0]), np.array([4.0]), np.array([10.0]), np.array([-1.0]))
+    assert ttc[0] == pytest.approx(916.0 / 304.0, rel=1e-12)
+    # moving apart (obstacle faster and drifting away): no collision course, infinite TTC
+    apart = safety.euclidean_ttc(np.array([0.0]), np.array([0.0]), np.array([20.0]), np.array([0.0]),
+                                 np.array([30.0]), np.array([4.0]), np.array([25.0]), np.array([1.0]))
+    assert apart[0] == np.inf
 
 
 def test_comfort_bound_is_met_and_closed_form_would_violate_it() -> None:

@@ -25,12 +25,26 @@ class StudyCase:
     parameters: PlannerParameters
 
 
+# Table 6 at the paper's fixed duration: no delay, no speed change, T = 5 s exactly; the comfort bounds are
+# relaxed to a_y <= 5 m/s2 and j_y <= 10 m/s3 because no lateral motion of 18 m in 5 s meets 3 m/s2 and
+# 6 m/s3 together (the closed form peaks at 4.16 m/s2 and 8.64 m/s3).
+FIXED_T5 = dict(duration_scales=(1.0,), start_delays_s=(0.0,), speed_changes_m_s=(0.0,),
+                max_lat_acc_m_s2=5.0, max_lat_jerk_m_s3=10.0)
+
+
 def lane_change_jerk() -> list[StudyCase]:
-    """Table 6 setup: T = 5 s, 18 m shift, ego 18 m/s, HDV 40 m ahead at 12 m/s, T_safe 2.5 s, l1 1, l2 5."""
+    """Table 6 setup: T = 5 s, 18 m shift, ego 18 m/s, HDV 40 m ahead at 12 m/s, T_safe 2.5 s, l1 1, l2 5.
+
+    Two rows per planner: ``free-duration`` (the planner's own search and default comfort bounds; only the
+    TTC-penalised double quintic searches) and ``fixed-T5`` (every planner at T = 5 s, FIXED_T5), the
+    comparison at equal duration. At T = 5 s no trajectory can have an RMS jerk below 3.86 m/s3 (the
+    minimum-jerk bound 720 D^2 / T^5); the paper's improved row (5.4146 / 2.4689 / 0.00913) is what a plain
+    quintic over T = 5.84 s sampled at 0.1 s on [0, 5.8] gives (DESIGN 7)."""
     request = PlanRequest(EgoState(speed=18.0), lane_change(18.0, 5.0),
                           (ObstacleState(40.0, 0.0, 12.0, name="HDV1"),))
-    return [StudyCase("lane-change-jerk", "paper", request,
-                      PlannerParameters(t_safe_s=2.5, lambda_jerk=1.0, lambda_ttc=5.0))]
+    paper = PlannerParameters(t_safe_s=2.5, lambda_jerk=1.0, lambda_ttc=5.0)
+    return [StudyCase("lane-change-jerk", "free-duration", request, paper),
+            StudyCase("lane-change-jerk", "fixed-T5", request, paper.replace(**FIXED_T5))]
 
 
 # Section 6.3 ablation: (TTC threshold [s], safe distance [m], lane-change phase time [s])

@@ -90,6 +90,11 @@ def measure(case: StudyCase, planner_name: str) -> tuple[dict[str, object], Plan
         "junction_ratios": [None if np.isnan(r) else r for r in report.junction_ratios],
         "junction_states": [[None if np.isnan(v) else v for v in s] for s in report.junction_states],
         "cost": None if np.isnan(report.cost) else report.cost,
+        "cost_terms": dict(report.cost_terms),
+        "feasible": report.feasible,
+        "delays_s": list(report.delays_s),
+        "target_speeds_m_s": list(report.target_speeds_m_s),
+        "candidates_evaluated": report.candidates_evaluated,
         "t_safe_s": case.parameters.t_safe_s,
     }
     return row, result

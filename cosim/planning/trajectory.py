@@ -176,7 +176,7 @@ class Trajectory:
             if dt is None or not dt > 0:
                 raise ValueError("dt must be a positive number of seconds")
             n = int(np.floor((self.end_time - self.start_time) / dt + 1e-9))
-            times = self.start_time + dt * np.arange(n + 1)
+            times = np.minimum(self.start_time + dt * np.arange(n + 1), self.end_time)  # no rounding past the end
         t = np.asarray(times, dtype=float)
         s, sd, sdd = (self.s(t, m) for m in range(3))
         d, dd, ddd, dddd = (self.d(t, m) for m in range(4))

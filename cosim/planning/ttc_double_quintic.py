@@ -1,64 +1,50 @@
-"""The improved planner: TTC-penalised double quintic with free junction state, junction time and duration.
+"""The improved planner: the TTC-penalised double quintic that decides when, how long and how fast.
 
-Search (DESIGN 3): for every transition of the manoeuvre, in order,
+For every transition of the manoeuvre, in order (:mod:`cosim.planning.search`, DESIGN 3):
 
-1. for each duration T on the grid ``duration_scales x T_nominal`` evaluate the closed-form quintic
-   (the unconstrained optimum for that T, whatever the junction) and its true cost
-   lambda1 * int jerk^2 + lambda2 * J_safety + lambda_T * T; its jerk and time terms are a *lower bound*
-   on any trajectory with that T;
-2. the best closed form that meets the comfort bounds is the incumbent; for the other durations, in
-   order of their lower bound and only while that bound is below the incumbent (branch and bound),
-   run sequential convex programming over the free junction state for each junction ratio T_s / T:
-   linearise the safety residuals at the current iterate, solve the convex QP inside a trust region
-   (:mod:`cosim.planning.convex_step`), accept the step only if the true cost decreases, otherwise
-   shrink the trust region; stop when the decrease is below ``tolerance``, when the QP returns the current
-   iterate (a stationary point of the linearised problem), or after ``max_iterations``.
+1. **search**: the start delay, the duration T and a quartic speed change are chosen by branch and bound
+   over the closed-form quintics of the candidate timings (the unconstrained jerk optimum for each T, so
+   its jerk term is a lower bound for any lateral at that timing). Candidates whose bodies would come
+   near an obstacle's are excluded; the normalised cost (jerk, TTC shortfall, time, longitudinal) ranks
+   the rest. No collision-free candidate: the transition is reported ``infeasible``.
+2. **refinement**: when the chosen candidate still has a TTC shortfall, sequential convex programming over
+   the free junction state (d_s, d'_s, d''_s) at each junction ratio T_s / T (the double quintic of the
+   paper, :class:`~cosim.planning.transition_problem.TransitionProblem`): linearise the safety residuals at
+   the current iterate, solve the convex QP inside a trust region (:mod:`cosim.planning.convex_step`),
+   accept the step only if the true cost decreases, otherwise shrink the trust region. The SCP's weights
+   are the search's, scaled to its units (lambda1 / J_nom on the jerk integral, lambda2 / T_safe^2 on the
+   squared TTC shortfall in seconds). A refined lateral replaces the closed form only if it is
+   collision-free and lowers the search's exact cost on the same window.
 
-The QP is solved by the dense active-set method (``solver = "ACTIVE_SET"``, the default: exact, nothing
-to compile, median 0.2 ms a solve on the benchmark cases) or, selectable, by cvxpy on the DPP problem
-built once (``CLARABEL`` / ``OSQP``, median 4 ms a solve); tests check that the two give the same step.
+With no TTC shortfall and no active bound the result is the closed-form quintic at the nominal duration,
+no delay and no speed change: the invariant of DESIGN 3 (the double quintic with a free junction and no
+penalty *is* the quintic).
 
-With the penalty switched off and no bound active, step 2 never runs and the result is exactly the
-closed-form quintic at the nominal duration (the time weight lambda_T = 5 lambda1 720 D^2 / T_nom^6 makes
-T_nom the minimiser of 720 D^2 / T^5 + lambda_T T), which is the invariant of DESIGN 3. Transitions are
-optimised one after another (each starts where the previous one ended); hold phases are fixed.
+The QP is solved by the dense active-set method (``solver = "ACTIVE_SET"``, the default) or, selectable, by
+cvxpy on the DPP problem built once (``CLARABEL`` / ``OSQP``); tests check that the two give the same step.
 """
 
 from __future__ import annotations
 
 import math
-import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from cosim.errors import PlanningError
-from cosim.planning.base import (EgoState, check_duration, LateralState, Piece, PlanReport, PlanRequest, PlanResult,
-                                 Planner, build_trajectory, check_finite, require_rest)
+from cosim.planning.base import EgoState, LateralState, Piece, Planner, check_duration
 from cosim.planning.convex_step import SHARED_CACHE, TRUST_RADIUS_UNBOUNDED, ConvexStepCache
-from cosim.planning.obstacles import ObstacleState
 from cosim.planning.parameters import PlannerParameters
 from cosim.planning.polynomials import quintic_coefficients
+from cosim.planning.search import Choice, TransitionSearch, TransitionSpec, comfort_values, nominal_jerk
+from cosim.planning.speed_profiles import SpeedChange, profile_from_segments
+from cosim.planning.trajectory import longitudinal_profile
 from cosim.planning.transition_problem import TransitionProblem
-from cosim.planning.trajectory import PiecewisePolynomial, longitudinal_profile
 
 MIN_TRUST_RADIUS = 1e-3  # [m]
+BOUND_SPEED_M_S = 100.0  # [m/s] speed at which a bounded shape is solved (the curvature bound never binds there)
+SHAPE_CACHE_SIZE = 512   # transition shapes remembered per planner (the closed loop asks for similar ones)
+BOUND_TOLERANCE = 1e-9   # [m/s2, m/s3] a shape meets a bound to within this
 STEP_TOLERANCE = 1e-9    # [m] largest change of d(t_k) that counts as no step
-
-
-@dataclass
-class Candidate:
-    """The best trajectory found so far for one transition."""
-
-    cost: float
-    pieces: list[Piece]
-    duration: float
-    junction_ratio: float = math.nan
-    junction_state: tuple[float, float, float] = (math.nan, math.nan, math.nan)
-    status: str = "closed_form"
-    delay: float = 0.0
-    iterations: int = 0
-    cost_history: list[float] = field(default_factory=list)
 
 
 @dataclass
@@ -70,13 +56,7 @@ class ScpOutcome:
     iterations: int
     qp_solves: int
     history: list[float]
-
-
-def time_weight(parameters: PlannerParameters, displacement: float, nominal_duration: float) -> float:
-    """lambda_T: the given one, or the weight making T_nom optimal for an unpenalised rest-to-rest change."""
-    if parameters.lambda_time is not None:
-        return parameters.lambda_time
-    return 5.0 * parameters.lambda_jerk * 720.0 * displacement ** 2 / nominal_duration ** 6
+    rejected: int = 0   # steps whose true cost did not decrease (the trust region shrank)
 
 
 def sequential_convex(problem: TransitionProblem, cache: ConvexStepCache) -> ScpOutcome:
@@ -91,7 +71,7 @@ def sequential_convex(problem: TransitionProblem, cache: ConvexStepCache) -> Scp
     history = [cost] if feasible else []  # costs of feasible iterates only
     exact_model = params.ttc_model == "clearance"
     radius = TRUST_RADIUS_UNBOUNDED if (exact_model or not feasible) else params.trust_radius_m
-    status, solves, iterations = "max_iterations", 0, 0
+    status, solves, iterations, rejected = "max_iterations", 0, 0, 0
     for iterations in range(1, params.max_iterations + 1):
         model = problem.linearise(z) if rows else None
         result = step.solve(problem, z, radius, model)
@@ -119,6 +99,7 @@ def sequential_convex(problem: TransitionProblem, cache: ConvexStepCache) -> Scp
                 break
             radius = min(2.0 * radius, TRUST_RADIUS_UNBOUNDED)
         else:
+            rejected += 1
             if exact_model:
                 status = "converged"  # the convex model is exact: no better point exists
                 break
@@ -126,152 +107,97 @@ def sequential_convex(problem: TransitionProblem, cache: ConvexStepCache) -> Scp
             if radius < MIN_TRUST_RADIUS:
                 status = "converged"
                 break
-    return ScpOutcome(z, cost, feasible, status, iterations, solves, history)
+    return ScpOutcome(z, cost, feasible, status, iterations, solves, history, rejected)
 
 
 class TTCDoubleQuinticPlanner(Planner):
     """The improved TTC-penalised double-quintic planner (see module docstring)."""
 
     name = "ttc-double-quintic"
+    bounded_shapes = True
 
     def __init__(self, parameters: PlannerParameters | None = None,
                  cache: ConvexStepCache | None = None) -> None:
         super().__init__(parameters)
         self.cache = cache or SHARED_CACHE
+        self._shapes: dict[tuple[LateralState, float, float], list[Piece]] = {}
+
+    @property
+    def searches(self) -> bool:
+        return True
 
     def transition(self, start: LateralState, target_d: float, duration: float) -> list[Piece]:
-        """Without obstacles or active bounds the optimum is the closed-form quintic (DESIGN 3)."""
+        """The closed-form quintic (the double quintic's optimum when no penalty or bound is active) when it
+        meets the lateral acceleration and jerk bounds; otherwise the least-jerk double quintic that meets
+        them, found by the convex step over the junction state at each junction ratio (the free junction
+        lowers the peak jerk below the quintic's 60 D / T^3). Curvature, which depends on the speed plan, is
+        checked by the search. Returns the closed form if no junction state meets the bounds either."""
         check_duration(duration, self.name)
+        closed = [(duration, quintic_coefficients(start, (target_d, 0.0, 0.0), duration))]
+        key = (start, target_d, duration)
+        if key not in self._shapes:
+            bounded = closed if _within_bounds(closed, self.parameters) else self._bounded(start, target_d, duration)
+            self._shapes[key] = bounded or closed
+            if len(self._shapes) > SHAPE_CACHE_SIZE:
+                self._shapes.pop(next(iter(self._shapes)))
+        return self._shapes[key]
+
+    @property
+    def bound_transition(self):  # noqa: ANN201 (a ShapeFunction)
+        """The closed-form quintic: the least jerk integral of any lateral motion over the same duration."""
+        return self._closed_form
+
+    def _closed_form(self, start: LateralState, target_d: float, duration: float) -> list[Piece]:
         return [(duration, quintic_coefficients(start, (target_d, 0.0, 0.0), duration))]
 
-    def plan(self, request: PlanRequest) -> PlanResult:
-        started = time.perf_counter()
-        params = self.parameters
-        obstacles = nearest_obstacles(request.ego, request.obstacles, params.max_obstacles)
-        horizon = request.manoeuvre.nominal_duration * max(params.duration_scales) + 1.0
-        longitudinal = longitudinal_profile(request.ego.s, request.ego.speed, request.ego.acceleration,
-                                            horizon_s=horizon, max_speed=request.max_speed)
-        state: LateralState = request.ego.lateral_state
-        pieces: list[Piece] = []
-        chosen: list[Candidate] = []
-        clock, solves = 0.0, 0
-        delays = params.start_delays_s
-        for phase in request.manoeuvre.phases:
-            if phase.kind == "hold":
-                require_rest(state, self.name)
-                pieces.append((phase.duration, np.array([state[0]])))
-                clock += phase.duration
+    def _bounded(self, start: LateralState, target_d: float, duration: float) -> list[Piece] | None:
+        parameters = self.parameters.replace(lambda_ttc=0.0, max_curvature_1_m=1e3)
+        ego = EgoState(speed=BOUND_SPEED_M_S)
+        longitudinal = longitudinal_profile(0.0, BOUND_SPEED_M_S, horizon_s=duration + 1.0)
+        best: tuple[float, list[Piece]] | None = None
+        for ratio in parameters.junction_ratios:
+            problem = TransitionProblem(parameters, ego, longitudinal, (), start, target_d, 0.0, duration, ratio)
+            outcome = sequential_convex(problem, self.cache)
+            pieces = problem.pieces(outcome.z)
+            if outcome.feasible and _within_bounds(pieces, self.parameters) and (best is None or outcome.cost < best[0]):
+                best = (outcome.cost, pieces)
+        return best[1] if best is not None else None
+
+    def refine(self, search: TransitionSearch, spec: TransitionSpec, choice: Choice,
+               segments: list[tuple[float, SpeedChange]], ego: EgoState) -> Choice:
+        """SCP over the junction state at the chosen timing (module docstring, step 2)."""
+        if not choice.feasible or choice.terms.shortfall_s <= 0.0 or not search.obstacles:
+            return choice
+        p = self.parameters
+        j_nom = nominal_jerk(spec.target_d - spec.lateral[0], spec.nominal_s)
+        scaled = p.replace(lambda_jerk=p.lambda_jerk / j_nom, lambda_ttc=p.lambda_ttc / p.t_safe_s ** 2)
+        start_time = spec.start_s + choice.delay
+        longitudinal = profile_from_segments(segments + [(choice.speed_start_s, choice.speed)],
+                                             start_time + choice.duration + p.tail_s)
+        best, solves = choice, 0
+        for ratio in p.junction_ratios:
+            problem = TransitionProblem(scaled, ego, longitudinal, search.obstacles, spec.lateral, spec.target_d,
+                                        start_time, choice.duration, ratio)
+            outcome = sequential_convex(problem, self.cache)
+            solves += outcome.qp_solves
+            if not outcome.feasible:
                 continue
-            best, used = self._best_transition(request.ego, longitudinal, obstacles, state,
-                                               phase.target_d, clock, phase.duration, delays)
-            delays = (0.0,)  # only the first transition may be delayed
-            solves += used
-            if best.delay > 0:
-                pieces.append((best.delay, np.array([state[0]])))
-                clock += best.delay
-            pieces.extend(best.pieces)
-            chosen.append(best)
-            clock += best.duration
-            state = (phase.target_d, 0.0, 0.0)
-        trajectory = build_trajectory(request, pieces)
-        check_finite(trajectory, self.name)
-        statuses = {c.status for c in chosen}
-        report = PlanReport(
-            planner=self.name,
-            status=statuses.pop() if len(statuses) == 1 else ",".join(c.status for c in chosen),
-            iterations=sum(c.iterations for c in chosen),
-            cost=sum(c.cost for c in chosen),
-            cost_history=tuple(tuple(c.cost_history) for c in chosen),
-            durations_s=tuple(c.duration for c in chosen),
-            start_delay_s=chosen[0].delay if chosen else 0.0,
-            junction_ratios=tuple(c.junction_ratio for c in chosen),
-            junction_states=tuple(c.junction_state for c in chosen),
-            solve_ms=1e3 * (time.perf_counter() - started),
-            qp_solves=solves,
-        )
-        return PlanResult(trajectory, report)
-
-    def _best_transition(self, ego: EgoState, longitudinal: PiecewisePolynomial,
-                         obstacles: tuple[ObstacleState, ...], start: LateralState, target_d: float,
-                         start_time: float, nominal: float,
-                         delays: tuple[float, ...]) -> tuple[Candidate, int]:
-        params = self.parameters
-        weight = time_weight(params, target_d - start[0], nominal)
-        if any(d > 0 for d in delays):
-            require_rest(start, self.name)
-        durations = sorted({round(scale * nominal, 9) for scale in params.duration_scales})
-        timings = [(delay, duration) for delay in sorted(set(delays)) for duration in durations]
-        problems = TransitionProblem.batch(params, ego, longitudinal, obstacles, start, target_d,
-                                           [(start_time + delay, duration, 0.5) for delay, duration in timings])
-        screened = []
-        for (delay, duration), problem in zip(timings, problems):
-            p = problem.closed_form
-            time_cost = weight * (duration + delay)
-            lower = params.lambda_jerk * problem.jerk_integral_of(p) + time_cost
-            total = problem.cost_of(p) + time_cost
-            screened.append((lower, total, problem.bound_violation_of(p) <= 1e-9, delay, duration, problem))
-        incumbent: Candidate | None = None
-        for lower, total, feasible, delay, duration, problem in screened:
-            if feasible and (incumbent is None or total < incumbent.cost):
-                q = quintic_coefficients(start, (target_d, 0.0, 0.0), duration)
-                incumbent = Candidate(total, [(duration, q)], duration, delay=delay, cost_history=[total])
-        solves = 0
-        best_problem: TransitionProblem | None = None
-        tried: set[tuple[float, float, float]] = set()  # (delay, duration, junction ratio) already solved
-        # stage A: in order of lower bound, optimise the junction state at T_s = T/2 (branch and bound)
-        for lower, total, feasible, delay, duration, problem in sorted(screened, key=lambda item: item[0]):
-            if incumbent is not None and lower >= incumbent.cost * (1.0 - 1e-9):
-                break
-            if feasible and total <= lower * (1.0 + 1e-12):
-                continue  # nothing active: the closed form is already optimal for this duration
-            for ratio in params.junction_ratios:  # T_s = T/2 first; other junctions only if it fails
-                sub = problem if ratio == problem.junction_ratio else TransitionProblem(
-                    params, ego, longitudinal, obstacles, start, target_d, start_time + delay, duration, ratio)
-                found, used, admissible = self._optimise(sub, weight, delay, incumbent)
-                tried.add((delay, duration, ratio))
-                solves += used
-                if found is not None:
-                    incumbent, best_problem = found, sub
-                elif admissible and incumbent is not None and incumbent.status == "closed_form" \
-                        and (incumbent.delay, incumbent.duration) == (delay, duration):
-                    best_problem = sub  # the SCP ties this duration's closed form: still refine its T_s
-                if admissible:
-                    break
-        # stage B: refine the junction time of the winning duration
-        if best_problem is not None and incumbent is not None:
-            for ratio in params.junction_ratios:
-                if (incumbent.delay, best_problem.duration, ratio) in tried:
-                    continue
-                sub = TransitionProblem(params, ego, longitudinal, obstacles, start, target_d,
-                                        best_problem.start_time, best_problem.duration, ratio)
-                found, used, _ = self._optimise(sub, weight, incumbent.delay, incumbent)
-                solves += used
-                if found is not None:
-                    incumbent = found
-        if incumbent is None:
-            raise PlanningError(
-                f"{self.name}: no duration in {durations[0]:.2f}-{durations[-1]:.2f} s meets the comfort bounds "
-                f"(a_y <= {params.max_lat_acc_m_s2} m/s2, jerk <= {params.max_lat_jerk_m_s3} m/s3, "
-                f"curvature <= {params.max_curvature_1_m} 1/m) for a {abs(target_d - start[0]):.2f} m shift")
-        return incumbent, solves
-
-    def _optimise(self, problem: TransitionProblem, weight: float, delay: float,
-                  incumbent: Candidate | None) -> tuple[Candidate | None, int, bool]:
-        """SCP on one timing: (a Candidate if it is feasible and beats the incumbent, QP solves, feasible)."""
-        outcome = sequential_convex(problem, self.cache)
-        time_cost = weight * (problem.duration + delay)
-        cost = outcome.cost + time_cost
-        if not outcome.feasible or (incumbent is not None and cost >= incumbent.cost):
-            return None, outcome.qp_solves, outcome.feasible
-        return (Candidate(cost, problem.pieces(outcome.z), problem.duration, problem.junction_ratio,
-                          problem.junction_state(outcome.z), outcome.status, delay, outcome.iterations,
-                          [h + time_cost for h in outcome.history]), outcome.qp_solves, True)
+            pieces = problem.pieces(outcome.z)
+            terms, collision_free, min_ttc = search.evaluate_pieces(spec, choice.delay, choice.duration, pieces,
+                                                                    choice.speed, choice)
+            if collision_free and terms.total < best.terms.total * (1.0 - 1e-12):
+                best = replace(choice, pieces=pieces, terms=terms, min_ttc_s=min_ttc, status=outcome.status,
+                               iterations=outcome.iterations, junction_ratio=ratio,
+                               junction_state=problem.junction_state(outcome.z),
+                               cost_history=[choice.terms.total, terms.total])
+        return replace(best, qp_solves=solves)
 
 
-def nearest_obstacles(ego: EgoState, obstacles: tuple[ObstacleState, ...], limit: int) -> tuple[ObstacleState, ...]:
-    """The ``limit`` obstacles nearest to the ego at plan time 0 (centre distance)."""
-    ranked = sorted(obstacles, key=lambda o: math.hypot(o.s - ego.s, o.d - ego.d))
-    return tuple(ranked[:limit])
+def _within_bounds(pieces: list[Piece], parameters: PlannerParameters) -> bool:
+    """Whether the shape meets a_max and j_max at the search's comfort points (and at every break)."""
+    acc, jerk = comfort_values(pieces)
+    return bool(np.all(acc <= parameters.max_lat_acc_m_s2 + BOUND_TOLERANCE)
+                and np.all(jerk <= parameters.max_lat_jerk_m_s3 + BOUND_TOLERANCE))
 
 
-__all__ = ["TTCDoubleQuinticPlanner", "sequential_convex", "time_weight"]
+__all__ = ["TTCDoubleQuinticPlanner", "sequential_convex"]
