@@ -209,7 +209,9 @@ def command_sweep(args: argparse.Namespace) -> int:
 
     from cosim.experiment.sweep_options import with_sumo_options
 
-    experiment = with_sumo_options(load_experiment(args.experiment), sumo_args=args.sumo_arg or (), fcd=args.fcd)
+    seeds = parse_seeds(args.seeds) if args.seeds else None
+    experiment = with_sumo_options(load_experiment(args.experiment, seeds=seeds), sumo_args=args.sumo_arg or (),
+                                   fcd=args.fcd)
     out = Path(args.out) if args.out else Path("results") / experiment.name
     scheduler = args.scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
     table = sweep(experiment, out, workers=args.workers, scheduler=scheduler, retries=args.retries,
@@ -217,6 +219,33 @@ def command_sweep(args: argparse.Namespace) -> int:
     failed = int((table["status"] != "ok").sum())
     print(f"{len(table)} runs ({failed} failed) in {out}/: summary.parquet, summary.csv, manifest.json, runs/")
     return 1 if failed else 0
+
+
+def parse_seeds(text: str) -> tuple[int, ...]:
+    """``A:B`` -> A..B-1 (SUMO's runSeeds.py convention) or ``1,5,9``; InputError naming --seeds otherwise."""
+    try:
+        if ":" in text:
+            first, stop = (int(part) for part in text.split(":"))
+            seeds = tuple(range(first, stop))
+        else:
+            seeds = tuple(int(part) for part in text.split(","))
+    except ValueError:
+        raise InputError(f"expected A:B or a comma-separated list of integers, got {text!r}", field="--seeds") from None
+    if not seeds:
+        raise InputError(f"{text!r} names no seed (A:B runs A..B-1)", field="--seeds")
+    return seeds
+
+
+def version_line() -> str:
+    """cosim's version and the SUMO it drives."""
+    from importlib import metadata
+
+    from cosim import __version__
+    try:
+        sumo = metadata.version("eclipse-sumo")
+    except metadata.PackageNotFoundError:
+        sumo = "not installed"
+    return f"cosim {__version__} (eclipse-sumo {sumo})"
 
 
 def command_report(args: argparse.Namespace) -> int:
@@ -242,7 +271,8 @@ def command_report(args: argparse.Namespace) -> int:
 
 def build_parser() -> ArgumentParser:
     parser = ArgumentParser(prog="cosim", description="SUMO co-simulation traffic study tool")
-    parser.add_argument("--debug", action="store_true", help="show tracebacks of errors")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks of errors (allowed anywhere)")
+    parser.add_argument("--version", action="version", version=version_line())
     sub = parser.add_subparsers(dest="command", parser_class=ArgumentParser, metavar="COMMAND")
     sub.required = True
 
@@ -251,23 +281,23 @@ def build_parser() -> ArgumentParser:
     plan.add_argument("--planner", action="append", metavar="NAME",
                       help="planner to run (repeatable; default: all)")
     plan.add_argument("--json", action="store_true", help="print a JSON list, one object per planner")
-    plan.add_argument("--out", metavar="DIR", help="write figures (PNG) and plan.json here")
+    plan.add_argument("-o", "--out", metavar="DIR", help="write figures (PNG) and plan.json here")
     plan.add_argument("--ttc-model", choices=("clearance", "euclidean"),
                       help="safety model of ttc-double-quintic (default: the case's, clearance)")
     plan.set_defaults(handler=command_plan)
 
-    from cosim.experiment.runner import planner_names
+    from cosim.names import RUN_PLANNER_NAMES
 
     run = sub.add_parser("run", help="one closed-loop SUMO run of a scenario")
     run.add_argument("scenario", metavar="SCENARIO", help="ramp, highway, intersection or a scenario .toml file")
-    run.add_argument("--planner", default="ttc-double-quintic", choices=planner_names(), metavar="NAME",
-                     help=f"lateral planner of the ego, or sumo (SUMO drives it); one of {', '.join(planner_names())}"
+    run.add_argument("--planner", default="ttc-double-quintic", choices=RUN_PLANNER_NAMES, metavar="NAME",
+                     help=f"lateral planner of the ego, or sumo (SUMO drives it); one of {', '.join(RUN_PLANNER_NAMES)}"
                           " (default: ttc-double-quintic)")
     run.add_argument("--density", type=float, metavar="VEH_H_LANE",
                      help="HDV density [veh/h/lane] (default: the scenario's)")
     run.add_argument("--seed", type=int, default=1, help="random seed of demand and SUMO (default 1)")
     run.add_argument("--duration", type=float, metavar="S", help="simulated seconds (default: the scenario's)")
-    run.add_argument("--out", metavar="DIR", help="output folder (default results/runs/SCENARIO-PLANNER-seedN)")
+    run.add_argument("-o", "--out", metavar="DIR", help="output folder (default results/runs/SCENARIO-PLANNER-seedN)")
     run.add_argument("--gui", action="store_true",
                      help="watch the run in sumo-gui (traci backend): the view follows the ego, its plan is drawn "
                           "ahead of it coloured by predicted TTC (green/yellow/red), its leaders and followers "
@@ -293,7 +323,7 @@ def build_parser() -> ArgumentParser:
 
     animate = sub.add_parser("animate", help="top-down animation (GIF, or MP4 where ffmpeg is installed) of a run")
     animate.add_argument("run_dir", metavar="RUN_DIR", help="a run folder written by cosim run or cosim sweep")
-    animate.add_argument("-o", "--output", required=True, help="output file: .gif (always) or .mp4 (needs ffmpeg)")
+    animate.add_argument("-o", "--out", "--output", dest="output", required=True, help="output file: .gif (always) or .mp4 (needs ffmpeg)")
     animate.add_argument("--fps", type=int, default=10, help="frames per second (default 10)")
     animate.add_argument("--every", type=int, default=2, help="one frame every N simulation steps (default 2; "
                                                               "raised automatically to keep <= 300 frames)")
@@ -309,7 +339,7 @@ def build_parser() -> ArgumentParser:
     new.add_argument("--net", required=True, metavar="FILE", help="the network (.net.xml, e.g. saved by netedit)")
     new.add_argument("--from", dest="from_edge", metavar="EDGE", help="first edge of the ego's route")
     new.add_argument("--to", dest="to_edge", metavar="EDGE", help="last edge of the ego's route")
-    new.add_argument("-o", "--output", required=True, metavar="SCENARIO.toml", help="file to write")
+    new.add_argument("-o", "--out", "--output", dest="output", required=True, metavar="SCENARIO.toml", help="file to write")
     new.add_argument("--force", action="store_true", help="overwrite an existing file")
     new.set_defaults(handler=command_scenario_new)
     check = scenario_sub.add_parser("check", help="validate a scenario against its network, say what a run does")
@@ -318,8 +348,12 @@ def build_parser() -> ArgumentParser:
 
     sweep = sub.add_parser("sweep", help="run an experiment grid (resumable; finished runs are skipped)")
     sweep.add_argument("experiment", metavar="EXPERIMENT", help="experiment file (TOML), e.g. experiments/quick.toml")
-    sweep.add_argument("--workers", type=int, default=2, metavar="N", help="parallel SUMO processes (default 2)")
-    sweep.add_argument("--out", metavar="DIR", help="results folder (default results/<experiment name>)")
+    sweep.add_argument("--workers", type=int, default=os.cpu_count() or 1, metavar="N",
+                       help=f"parallel SUMO processes (default: the number of cores, {os.cpu_count() or 1} here)")
+    sweep.add_argument("-o", "--out", metavar="DIR", help="results folder (default results/<experiment name>)")
+    sweep.add_argument("--seeds", metavar="A:B|S,S,...",
+                       help="seeds to run instead of the experiment file's: A:B is A..B-1 (as SUMO's runSeeds.py), "
+                            "or a comma-separated list")
     sweep.add_argument("--scheduler", metavar="ADDRESS",
                        help="Dask distributed scheduler (e.g. tcp://host:8786; default $DASK_SCHEDULER_ADDRESS); "
                             "without it, local worker processes")
@@ -337,7 +371,7 @@ def build_parser() -> ArgumentParser:
 
     report = sub.add_parser("report", help="statistical safety report from a results folder")
     report.add_argument("results_dir", metavar="RESULTS_DIR")
-    report.add_argument("-o", "--output", default=None,
+    report.add_argument("-o", "--out", "--output", dest="output", default=None,
                         help="HTML file to write (default RESULTS_DIR/report/report.html; summary.csv and "
                              "summary.json with every number go beside it)")
     report.add_argument("--baseline", default=None,
@@ -350,6 +384,7 @@ def build_parser() -> ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
+    argv = [a for a in argv if a != "--debug"]  # --debug works before or after the subcommand
     try:
         args = build_parser().parse_args(argv)
         handler: Callable[[argparse.Namespace], int] = args.handler

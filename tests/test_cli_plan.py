@@ -76,3 +76,27 @@ def test_bad_input_gives_one_line_error_and_exit_2(args: tuple[str, ...], needle
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("cosim: error:") and needle in lines[0]
     assert "Traceback" not in done.stderr
+
+
+def test_version_debug_anywhere_and_the_light_planner_names() -> None:
+    """``--version`` names cosim and SUMO; ``--debug`` after the subcommand is accepted (and shows the
+    traceback); the names the parser offers without importing the planners are the planners'."""
+    from cosim.names import PLANNER_NAMES
+    from cosim.planning import PLANNERS
+
+    assert PLANNER_NAMES == tuple(PLANNERS)
+    done = run("--version")
+    assert done.returncode == 0 and done.stdout.startswith("cosim ") and "eclipse-sumo" in done.stdout
+    done = run("plan", "no-such-case", "--debug")
+    assert done.returncode != 0 and "Traceback" in done.stderr and "unknown case" in done.stderr
+
+
+def test_sweep_seeds_option_is_parsed_like_runseeds() -> None:
+    from cosim.cli import parse_seeds
+    from cosim.errors import InputError
+
+    assert parse_seeds("0:3") == (0, 1, 2)
+    assert parse_seeds("5,9") == (5, 9)
+    for bad in ("3:3", "a:b", "1,,2"):
+        with pytest.raises(InputError, match="--seeds"):
+            parse_seeds(bad)

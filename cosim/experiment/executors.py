@@ -455,8 +455,11 @@ class DaskExecutor:
         self._stopping = False
 
     def __enter__(self) -> "DaskExecutor":
-        import distributed
-
+        try:
+            import distributed
+        except ImportError:
+            raise InputError("a Dask scheduler needs Dask distributed: pip install 'cosim[cluster]'",
+                             field="--scheduler") from None
         try:
             self._client = distributed.Client(self.address, timeout=self.CONNECT_TIMEOUT_S, set_as_default=False)
         except (OSError, TimeoutError, ValueError) as exc:

@@ -37,6 +37,7 @@ from cosim.experiment.scenario import EGO_ID, Scenario, load_scenario
 from cosim.experiment.sumo_options import fcd_options, parse_sumo_args, ssm_options, sumo_arg_options
 from cosim.experiment.store import EGO_STEPS_FILE, NEIGHBOUR_STEPS_FILE, SUMMARY_FILE, write_json, write_parquet
 from cosim.measures import ego_step_measures, outcome
+from cosim.names import SUMO_PLANNER
 from cosim.planning import PLANNERS
 from cosim.schema import EGO_STEP_COLUMNS, NEIGHBOUR_STEP_COLUMNS
 from cosim.sumo.demand import (VTYPES_FILE, VTYPES_FILE_NAME, DemandSpec, RunInputs, SpeedScheduler,
@@ -46,7 +47,6 @@ from cosim.sumo.libsumo_kernel import LibsumoKernel
 from cosim.sumo.netbuild import read_detector_counts, write_detectors
 from cosim.sumo.sumocfg import count_demand
 
-SUMO_PLANNER = "sumo"
 TRAFFIC_SAMPLE_S = 1.0  # [s] sampling interval of the network mean speed
 
 

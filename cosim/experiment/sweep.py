@@ -52,7 +52,7 @@ import signal
 import sys
 import threading
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
@@ -225,10 +225,16 @@ def _scenario_inputs(reference: str) -> tuple[ScenarioInputs, float]:
     return inputs, settings.run.warmup_s
 
 
-def load_experiment(path: str | Path) -> Experiment:
-    """Load and validate an experiment file and expand its grid (InputError names the file and field)."""
+def load_experiment(path: str | Path, *, seeds: tuple[int, ...] | None = None) -> Experiment:
+    """Load and validate an experiment file and expand its grid (InputError names the file and field);
+    ``seeds`` replaces the file's seeds (``cosim sweep --seeds``)."""
     source = Path(path)
     settings = load_dataclass(ExperimentFile, read_toml(source), source=str(source))
+    if seeds is not None:
+        try:
+            settings = replace(settings, seeds=tuple(seeds))
+        except InputError as exc:
+            raise InputError(exc.message, field="--seeds") from None
     if len(set(settings.scenarios)) != len(settings.scenarios):
         raise InputError(f"a scenario is listed twice in {list(settings.scenarios)}", source=str(source),
                          field="scenarios")

@@ -8,7 +8,6 @@ genuinely different curves (a test measures the difference), constructed by the 
 from __future__ import annotations
 
 import numpy as np
-from scipy.interpolate import BSpline, PPoly
 
 from cosim.planning.base import LateralState, Piece, Planner, check_duration
 from cosim.planning.polynomials import bernstein_to_power, quintic_coefficients
@@ -81,6 +80,8 @@ class BSplinePlanner(Planner):
     DEGREE = 3
 
     def transition(self, start: LateralState, target_d: float, duration: float) -> list[Piece]:
+        from scipy.interpolate import BSpline, PPoly  # imported here: scipy.interpolate costs 0.6 s at start-up
+
         check_duration(duration, self.name)
         k, t = self.DEGREE, duration
         knots = np.array([0.0] * (k + 1) + [t / 3.0, 2.0 * t / 3.0] + [t] * (k + 1))

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import cvxpy as cp
 import numpy as np
 
 from cosim.planning.active_set_qp import solve_hinge_qp
@@ -39,6 +38,9 @@ class ConvexStep:
     """A cached, parameterised QP for a given number of collocation points and safety rows."""
 
     def __init__(self, samples: int, safety_rows: int, solver: str) -> None:
+        import cvxpy as cp  # only the cvxpy solvers need it (0.8 s to import); ACTIVE_SET does not
+
+        self._cp = cp
         self.solver = solver.upper()
         n = samples
         self.z = cp.Variable(3)
@@ -92,6 +94,7 @@ class ConvexStep:
             assert model is not None
             self.safety_matrix.value = model.gradient
             self.safety_offset.value = model.offset
+        cp = self._cp
         try:
             self.problem.solve(solver=self.solver, warm_start=True)
         except cp.error.SolverError as exc:
