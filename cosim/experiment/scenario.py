@@ -28,13 +28,14 @@ from typing import Literal
 
 from cosim.config import load_dataclass, read_toml
 from cosim.control import ControllerParameters, CrossMission, LaneMission, MergeMission, Mission, OvertakeMission
+from cosim.data import SCENARIOS_DIR
 from cosim.errors import InputError
 from cosim.sumo.constants import LATERAL_RESOLUTION_M, STEP_LENGTH_S
 from cosim.sumo.demand import DEFAULT_CLASS_MIX
-from cosim.sumo.netbuild import BUNDLED_NETWORKS, REPO_DIR, net_file
+from cosim.sumo.netbuild import BUNDLED_NETWORKS, net_file
 from cosim.sumo.sumocfg import SumoConfig, parse_xml, read_sumocfg
 
-SCENARIO_DIR = REPO_DIR / "scenarios"
+SCENARIO_DIR = SCENARIOS_DIR
 BUNDLED_SCENARIOS: tuple[str, ...] = ("ramp", "highway", "intersection")
 EGO_ID = "ego"
 

@@ -63,6 +63,7 @@ import pandas as pd
 from cosim.config import load_dataclass, read_toml
 from cosim.errors import CosimError, InputError
 from cosim.experiment.executors import STOP_SIGNALS, Executor, Outcome, RunTask, make_executor
+from cosim.data import bundled_experiment
 from cosim.experiment.runner import SUMO_PLANNER, RunSpec, planner_names
 from cosim.experiment.scenario import load_scenario, named_network_file, read_scenario_file, scenario_path
 from cosim.experiment.store import SUMMARY_FILE, read_json, write_json, write_parquet
@@ -227,8 +228,11 @@ def _scenario_inputs(reference: str) -> tuple[ScenarioInputs, float]:
 
 def load_experiment(path: str | Path, *, seeds: tuple[int, ...] | None = None) -> Experiment:
     """Load and validate an experiment file and expand its grid (InputError names the file and field);
-    ``seeds`` replaces the file's seeds (``cosim sweep --seeds``)."""
+    ``seeds`` replaces the file's seeds (``cosim sweep --seeds``). A bare name without a file of that name
+    is a bundled experiment (``quick``: ``experiments/quick.toml`` of the package)."""
     source = Path(path)
+    if not source.exists():
+        source = bundled_experiment(str(path)) or source
     settings = load_dataclass(ExperimentFile, read_toml(source), source=str(source))
     if seeds is not None:
         try:

@@ -28,12 +28,13 @@ from typing import Any
 
 import numpy as np
 
+from cosim.data import ROUTES_DIR
 from cosim.errors import InputError, SimulationError
 from cosim.sumo.constants import LATERAL_RESOLUTION_M, STEP_LENGTH_S, controlled_run_options
-from cosim.sumo.netbuild import (DETECTOR_OUTPUT, REPO_DIR, Entry, NetworkInfo, read_detector_counts,
+from cosim.sumo.netbuild import (DETECTOR_OUTPUT, Entry, NetworkInfo, read_detector_counts,
                                  read_network, write_detectors)
 
-VTYPES_FILE = REPO_DIR / "routes" / "vtypes.add.xml"
+VTYPES_FILE = ROUTES_DIR / "vtypes.add.xml"
 HDV_CLASSES: tuple[str, ...] = ("normal", "aggressive", "cautious", "braking", "wide_speed")
 DEFAULT_CLASS_MIX: dict[str, float] = {"normal": 0.70, "aggressive": 0.15, "cautious": 0.15}
 DEFAULT_RAMP_SHARE = 0.2  # [-] share of the demand entering from the on-ramp(s)

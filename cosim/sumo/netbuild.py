@@ -24,10 +24,9 @@ from pathlib import Path
 
 import sumolib
 
+from cosim.data import NETWORKS_DIR
 from cosim.errors import InputError, SimulationError
 
-REPO_DIR = Path(__file__).resolve().parents[2]
-NETWORKS_DIR = REPO_DIR / "networks"
 BUNDLED_NETWORKS: tuple[str, ...] = ("highway", "intersection", "ramp")
 
 # Fixed netconvert options for every bundled network (right-hand traffic, no U-turns, node coordinates kept
