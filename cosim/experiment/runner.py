@@ -7,7 +7,10 @@ for planner ``sumo``, SUMO's own models drive it (vType ``ego_sumo``) and the ru
 step while the ego is in the network logs one ego row and one row per neighbour within the controller's
 ``neighbour_radius_m`` (``cosim.schema``). The run ends at ``duration_s``.
 
-Files: ``ego_steps.parquet`` (plus the column ``free_speed_m_s``), ``neighbour_steps.parquet``, ``run.json``
+Files: ``resolved.json`` (every effective setting: spec, scenario tables, controller and planner parameters
+after overrides, the SUMO command line), ``sumo/run.sumocfg`` (replays the run's HDV traffic:
+``sumo-gui -c sumo/run.sumocfg``), ``ego_steps.parquet`` (plus the column ``free_speed_m_s``),
+``neighbour_steps.parquet``, ``run.json``
 (:class:`cosim.experiment.run_summary.RunEvents`) and ``summary.json``, computed from those three by
 :func:`cosim.experiment.run_summary.summarise_run`: safety and comfort by ``cosim.measures.summarise``
 (collisions are those involving the ego); throughput = vehicles counted by the exit E1 loops between
@@ -22,7 +25,7 @@ from __future__ import annotations
 import math
 import shutil
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +38,8 @@ from cosim.experiment.observer import SumoDrivenEgo, neighbour_rows
 from cosim.experiment.run_summary import FREE_SPEED_COLUMN, RUN_FILE, RunEvents, summarise_run
 from cosim.experiment.scenario import EGO_ID, Scenario, load_scenario
 from cosim.experiment.sumo_options import fcd_options, parse_sumo_args, ssm_options, sumo_arg_options
-from cosim.experiment.store import EGO_STEPS_FILE, NEIGHBOUR_STEPS_FILE, SUMMARY_FILE, write_json, write_parquet
+from cosim.experiment.store import (EGO_STEPS_FILE, NEIGHBOUR_STEPS_FILE, SUMMARY_FILE, read_json, write_json,
+                                   write_parquet)
 from cosim.measures import ego_step_measures, outcome
 from cosim.names import SUMO_PLANNER
 from cosim.planning import PLANNERS
@@ -45,7 +49,7 @@ from cosim.sumo.demand import (VTYPES_FILE, VTYPES_FILE_NAME, DemandSpec, RunInp
 from cosim.sumo.kernel import RunOptions
 from cosim.sumo.libsumo_kernel import LibsumoKernel
 from cosim.sumo.netbuild import read_detector_counts, write_detectors
-from cosim.sumo.sumocfg import count_demand
+from cosim.sumo.sumocfg import REPLAY_FILE, count_demand, write_replay_config
 
 TRAFFIC_SAMPLE_S = 1.0  # [s] sampling interval of the network mean speed
 
@@ -132,6 +136,20 @@ class _Run:
         self.scripted_departed = 0
         self.teleported_before_mission = False  # a teleport may put the ego where its mission ends
         self.speed_samples: list[float] = []
+        self.sumo_command: list[str] = []  # known once the SUMO inputs are written
+
+    def resolved(self) -> dict[str, Any]:
+        """Every effective setting of the run (``resolved.json``): the spec, the scenario file's tables with
+        the run's density, duration and seed, and the controller and planner parameters after overrides."""
+        settings = self.scenario.settings
+        scenario = asdict(replace(settings, controller=self.controller_parameters))
+        scenario["run"].update(duration_s=self.events.duration_s, density_veh_h_lane=self.events.density_veh_h_lane)
+        return {"scenario": self.scenario.name, "scenario_file": str(self.scenario.source),
+                "network": str(self.scenario.network), "planner": self.spec.planner, "config": self.spec.config,
+                "seed": self.spec.seed, "density_veh_h_lane": self.events.density_veh_h_lane,
+                "duration_s": self.events.duration_s, "planner_overrides": dict(self.spec.planner_overrides),
+                "sumo_args": list(self.spec.sumo_args), "ssm": self.spec.ssm, "fcd": self.spec.fcd,
+                "sumo_command": self.sumo_command, "settings": scenario}
 
     # --- the loop ------------------------------------------------------------------------------------------
     def execute(self, kernel: LibsumoKernel) -> None:
@@ -145,10 +163,14 @@ class _Run:
             extra += ssm_options(inputs.run_dir, EGO_ID)
         if self.spec.fcd or self.scenario.settings.run.fcd:
             extra += fcd_options(inputs.run_dir, EGO_ID)
-        kernel.start(RunOptions(net_file=inputs.net_file, route_files=inputs.route_files,
-                                additional_files=inputs.additional_files, step_length_s=run.step_length_s,
-                                lateral_resolution_m=run.lateral_resolution_m, seed=self.spec.seed,
-                                end_time_s=events.duration_s + run.step_length_s, extra_options=tuple(extra)))
+        options = RunOptions(net_file=inputs.net_file, route_files=inputs.route_files,
+                             additional_files=inputs.additional_files, step_length_s=run.step_length_s,
+                             lateral_resolution_m=run.lateral_resolution_m, seed=self.spec.seed,
+                             end_time_s=events.duration_s + run.step_length_s, extra_options=tuple(extra))
+        self.sumo_command = kernel.command_line(options)
+        write_json(self.out_dir / RESOLVED_FILE, self.resolved())
+        write_replay_config(self.sumo_command, inputs.run_dir / REPLAY_FILE)
+        kernel.start(options)
         scheduler = SpeedScheduler(inputs.additional_files[0], run.step_length_s)
         controlled = self.spec.planner != SUMO_PLANNER
         controller = EgoController(kernel, self.spec.planner, self.controller_parameters, self.mission) \
@@ -292,6 +314,18 @@ class _Run:
         return pd.DataFrame(self.neighbour_columns, columns=list(NEIGHBOUR_STEP_COLUMNS))
 
 
+RESOLVED_FILE = "resolved.json"  # every effective setting of a run, written before SUMO starts
+
+
+def read_resolved(run_dir: str | Path) -> dict[str, Any]:
+    """A run folder's ``resolved.json`` (InputError naming the file when it is missing or unreadable)."""
+    path = Path(run_dir) / RESOLVED_FILE
+    try:
+        return read_json(path)
+    except (OSError, ValueError) as exc:
+        raise InputError(f"cannot read the run's resolved settings ({exc})", source=str(path)) from None
+
+
 def run(spec: RunSpec, out_dir: str | Path) -> RunResult:
     """Run ``spec`` and write ``ego_steps.parquet``, ``neighbour_steps.parquet``, ``run.json`` and
     ``summary.json`` into ``out_dir`` (SUMO's inputs and outputs in ``out_dir/sumo``).
@@ -305,6 +339,7 @@ def run(spec: RunSpec, out_dir: str | Path) -> RunResult:
     scenario = load_scenario(spec.scenario)
     state = _Run(spec, scenario, folder)
     folder.mkdir(parents=True, exist_ok=True)
+    write_json(folder / RESOLVED_FILE, state.resolved())
     kernel = LibsumoKernel(backend="traci" if spec.gui else spec.backend, gui=spec.gui)  # type: ignore[arg-type]
     started = time.perf_counter()
     events = state.events
@@ -331,4 +366,4 @@ def run(spec: RunSpec, out_dir: str | Path) -> RunResult:
     return RunResult(summary, ego, neighbours, folder)
 
 
-__all__ = ["RunResult", "RunSpec", "SUMO_PLANNER", "planner_names", "run"]
+__all__ = ["RESOLVED_FILE", "RunResult", "RunSpec", "SUMO_PLANNER", "planner_names", "read_resolved", "run"]

@@ -93,3 +93,31 @@ def count_demand(route_files: tuple[Path, ...], end_s: float) -> int | None:
 
 
 __all__ = ["SumoConfig", "count_demand", "parse_xml", "read_sumocfg"]
+
+
+REPLAY_FILE = "run.sumocfg"
+REPLAY_OUTPUT_PREFIX = "replay."  # a replay writes its outputs beside the run's, never over them
+_SHORT_OPTIONS = {"-n": "net-file", "-r": "route-files", "-a": "additional-files", "-c": "configuration-file"}
+_NOT_REPLAYED = ("fcd-output", "device.ssm", "save-configuration")  # the ego's own outputs; the ego is not in it
+
+
+def write_replay_config(command: list[str], target: str | Path) -> Path:
+    """A SUMO configuration that replays a run's HDV traffic: every ``--option value`` pair of ``command``
+    (binary first, as ``LibsumoKernel.command_line`` gives it) as ``<option value="..."/>``, except the
+    ego's own device and FCD options, with ``output-prefix`` "replay." so the replay's outputs (loop counts
+    and the like) land beside the run's instead of over them. The ego, inserted over TraCI, is not in it.
+    ``sumo-gui -c run.sumocfg`` shows the run's traffic."""
+    root = ET.Element("configuration")
+    pairs = command[1:]
+    if len(pairs) % 2:
+        raise ValueError(f"expected --option value pairs after the binary, got {pairs!r}")
+    for flag, value in zip(pairs[::2], pairs[1::2]):
+        name = _SHORT_OPTIONS.get(flag, flag.lstrip("-"))
+        if name.startswith(_NOT_REPLAYED) or name == "output-prefix":
+            continue
+        ET.SubElement(root, name, value=value)
+    ET.SubElement(root, "output-prefix", value=REPLAY_OUTPUT_PREFIX)
+    path = Path(target)
+    ET.indent(root)
+    path.write_text(ET.tostring(root, encoding="unicode") + "\n", encoding="utf-8")
+    return path
