@@ -63,6 +63,7 @@ import pandas as pd
 from cosim.config import load_dataclass, read_toml
 from cosim.errors import CosimError, InputError
 from cosim.experiment.executors import STOP_SIGNALS, Executor, Outcome, RunTask, make_executor
+from cosim.experiment.progress import EtaModel
 from cosim.data import bundled_experiment
 from cosim.experiment.runner import SUMO_PLANNER, RunSpec, planner_names
 from cosim.experiment.scenario import load_scenario, named_network_file, read_scenario_file, scenario_path
@@ -377,9 +378,8 @@ class _SignalWatcher:
 
 
 def _progress_line(done: int, total: int, outcome: Outcome, failures: int, rate_per_s: float,
-                   remaining: int) -> str:
+                   eta: float) -> str:
     row = outcome.row
-    eta = remaining / rate_per_s if rate_per_s > 0 else float("nan")
     status = str(row.get("status"))
     if outcome.attempts > 1:
         status += f" after {outcome.attempts} attempts"
@@ -436,13 +436,16 @@ def sweep(experiment: Experiment, out_dir: str | Path, *, workers: int = 1, sche
             with executor:
                 report(f"{header} on {executor.description}")
                 clock = time.perf_counter()
+                eta_model, pending = EtaModel(), {task.key: task.labels for task in tasks}
                 for count, outcome in enumerate(executor.run(tasks, retries=retries, timeout_s=timeout_s),
                                                 start=1):
                     rows[outcome.row["key"]] = outcome.row
                     failures += outcome.row.get("status") != "ok"
-                    rate = count / (time.perf_counter() - clock)
-                    report(_progress_line(total - len(tasks) + count, total, outcome, failures, rate,
-                                          len(tasks) - count))
+                    elapsed = time.perf_counter() - clock
+                    labels = pending.pop(outcome.row["key"], outcome.row)
+                    eta_model.add(labels, float(outcome.row.get("wall_s") or 0.0))
+                    report(_progress_line(total - len(tasks) + count, total, outcome, failures, count / elapsed,
+                                          eta_model.eta_s(pending.values(), elapsed)))
         for task in tasks:  # a run that wrote its summary just as it was abandoned is finished all the same
             if task.key not in rows and (done := _finished(Path(task.folder))) is not None:
                 rows[task.key] = {"key": task.key, **done}
