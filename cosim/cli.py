@@ -205,7 +205,7 @@ def command_scenario_check(args: argparse.Namespace) -> int:
 
 
 def command_sweep(args: argparse.Namespace) -> int:
-    from cosim.experiment.sweep import load_experiment, sweep
+    from cosim.experiment.sweep import load_experiment, resummarise, sweep
 
     from cosim.experiment.sweep_options import with_sumo_options
 
@@ -213,6 +213,10 @@ def command_sweep(args: argparse.Namespace) -> int:
     experiment = with_sumo_options(load_experiment(args.experiment, seeds=seeds), sumo_args=args.sumo_arg or (),
                                    fcd=args.fcd)
     out = Path(args.out) if args.out else Path("results") / experiment.name
+    if args.resummarise:
+        table = resummarise(experiment, out)
+        print(f"{len(table)} finished runs re-summarised in {out}/: summary.parquet, summary.csv")
+        return 0
     scheduler = args.scheduler or os.environ.get("DASK_SCHEDULER_ADDRESS") or None
     table = sweep(experiment, out, workers=args.workers, scheduler=scheduler, retries=args.retries,
                   timeout_s=args.timeout_s, grace_s=args.grace_s)
@@ -360,6 +364,9 @@ def build_parser() -> ArgumentParser:
     sweep.add_argument("--sumo-arg", action="append", metavar="OPTION=VALUE",
                        help="pass an option to SUMO in every run (repeatable); outputs go to each run's sumo/")
     sweep.add_argument("--fcd", action="store_true", help="SUMO's FCD output of the ego's neighbourhood in every run")
+    sweep.add_argument("--resummarise", action="store_true",
+                       help="recompute every finished run's summary from its stored logs (after a measure changed; "
+                            "no SUMO starts) and rewrite the tables")
     sweep.add_argument("--grace-s", type=float, default=30.0, metavar="S",
                        help="on Ctrl-C/SIGTERM: how long running runs may finish before they are killed "
                             "(default 30; a second signal kills them at once)")

@@ -64,6 +64,7 @@ from cosim.config import load_dataclass, read_toml
 from cosim.errors import CosimError, InputError
 from cosim.experiment.executors import STOP_SIGNALS, Executor, Outcome, RunTask, make_executor
 from cosim.experiment.progress import EtaModel
+from cosim.experiment.run_summary import recompute
 from cosim.data import bundled_experiment
 from cosim.experiment.runner import SUMO_PLANNER, RunSpec, planner_names
 from cosim.experiment.scenario import load_scenario, named_network_file, read_scenario_file, scenario_path
@@ -162,18 +163,39 @@ def _version(package: str) -> str:
         return "not installed"
 
 
-@functools.lru_cache(maxsize=1)
-def code_fingerprint() -> str:
-    """A hash of the code and data every run depends on: the ``cosim`` package's Python files and the
-    vehicle types. The package version alone does not change while the code is developed, and a resumed
-    sweep must never mix results of two versions of the controller."""
+# Code that only reads stored logs (measures, summaries, reports, the sweep's own bookkeeping): a change to
+# it does not change what SUMO and the controller did, so it is not part of a run's key; finished runs are
+# brought up to date by re-summarising their stored logs (``resummarise``).
+NOT_SIMULATION_CODE = ("measures/", "experiment/run_summary.py", "experiment/sweep.py", "experiment/executors.py",
+                       "experiment/progress.py", "experiment/animate.py", "experiment/authoring.py",
+                       "experiment/sweep_options.py", "experiment/store.py", "cli.py")
+SUMMARY_CODE = ("measures/", "experiment/run_summary.py", "schema.py")  # what a run's summary depends on
+SUMMARY_CODE_FILE = "summary_code.txt"  # per run: the summary-code fingerprint its summary.json was made with
+
+
+def _fingerprint(select: Callable[[str], bool], *, extra: tuple[Path, ...] = ()) -> str:
     package = Path(__file__).resolve().parents[1]
-    files = sorted(package.rglob("*.py")) + [VTYPES_FILE]
+    files = sorted(p for p in package.rglob("*.py") if select(p.relative_to(package).as_posix())) + list(extra)
     digest = hashlib.sha256()
     for path in files:
-        digest.update(str(path.relative_to(package.parent)).encode())
+        digest.update(str(path.relative_to(package.parent) if path.is_relative_to(package.parent) else path.name)
+                      .encode())
         digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
+
+
+@functools.lru_cache(maxsize=1)
+def code_fingerprint() -> str:
+    """A hash of the code and data that determine what a run simulates: the ``cosim`` package's Python
+    files except :data:`NOT_SIMULATION_CODE`, and the vehicle types. The package version alone does not
+    change while the code is developed, and a resumed sweep must never mix runs of two controllers."""
+    return _fingerprint(lambda name: not name.startswith(NOT_SIMULATION_CODE), extra=(VTYPES_FILE,))
+
+
+@functools.lru_cache(maxsize=1)
+def summary_fingerprint() -> str:
+    """A hash of the code a run's summary is computed with (:data:`SUMMARY_CODE`)."""
+    return _fingerprint(lambda name: name.startswith(SUMMARY_CODE))
 
 
 def run_key(spec: RunSpec, inputs: ScenarioInputs) -> str:
@@ -288,6 +310,57 @@ def _finished(folder: Path) -> dict[str, Any] | None:
     except (OSError, ValueError):  # not ours (our writes are atomic): redo the run
         return None
     return summary if isinstance(summary, dict) and summary.get("status") == "ok" else None
+
+
+def _mark_summary_code(folder: Path) -> None:
+    (folder / SUMMARY_CODE_FILE).write_text(summary_fingerprint() + "\n", encoding="utf-8")
+
+
+def refresh_summary(folder: Path, summary: dict[str, Any], *, force: bool = False) -> dict[str, Any]:
+    """A finished run's summary, recomputed from its stored logs (no SUMO) when it was made by other summary
+    code than this one (:func:`summary_fingerprint`), or always with ``force``; the new ``summary.json``
+    is written atomically. A folder whose logs cannot be read keeps its summary."""
+    marker = folder / SUMMARY_CODE_FILE
+    current = marker.is_file() and marker.read_text(encoding="utf-8").strip() == summary_fingerprint()
+    if current and not force:
+        return summary
+    try:
+        fresh, _ = recompute(folder)
+    except (InputError, OSError, ValueError):
+        return summary
+    write_json(folder / SUMMARY_FILE, fresh)
+    _mark_summary_code(folder)
+    return fresh
+
+
+def _same_summary(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    def same(x: Any, y: Any) -> bool:
+        return x == y or (isinstance(x, float) and isinstance(y, float) and math.isnan(x) and math.isnan(y))
+    return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
+
+
+def resummarise(experiment: Experiment, out_dir: str | Path,
+                progress: Callable[[str], None] | None = None) -> pd.DataFrame:
+    """Recompute every finished run's summary of ``experiment`` in ``out_dir`` from its stored logs (after a
+    measure changed or was added; no SUMO starts) and write the summary tables; unfinished runs are left
+    for the next sweep. Returns the table."""
+    out = Path(out_dir).resolve()
+    report = progress or (lambda line: print(line, file=sys.stderr, flush=True))
+    rows, changed = [], 0
+    for planned in experiment.runs:
+        folder = out / RUNS_FOLDER / planned.key
+        done = _finished(folder)
+        if done is None:
+            continue
+        fresh = refresh_summary(folder, done, force=True)
+        changed += not _same_summary(fresh, done)
+        rows.append({"key": planned.key, **fresh})
+    table = summary_table(rows)
+    write_parquet(out / "summary.parquet", table)
+    _write_csv(out / "summary.csv", table)
+    report(f"{experiment.name}: re-summarised {len(rows)} finished run(s) of {len(experiment.runs)} from their "
+           f"stored logs ({changed} changed); {len(experiment.runs) - len(rows)} not finished")
+    return table
 
 
 def summary_table(rows: list[dict[str, Any]]) -> pd.DataFrame:
@@ -422,7 +495,7 @@ def sweep(experiment: Experiment, out_dir: str | Path, *, workers: int = 1, sche
         folder = out / RUNS_FOLDER / planned.key
         done = _finished(folder)
         if done is not None:
-            rows[planned.key] = {"key": planned.key, **done}
+            rows[planned.key] = {"key": planned.key, **refresh_summary(folder, done)}
         else:
             tasks.append(RunTask(planned.key, str(folder), planned.labels, pickle.dumps(planned.spec)))
     total, failures = len(experiment.runs), 0
@@ -441,6 +514,8 @@ def sweep(experiment: Experiment, out_dir: str | Path, *, workers: int = 1, sche
                                                 start=1):
                     rows[outcome.row["key"]] = outcome.row
                     failures += outcome.row.get("status") != "ok"
+                    if outcome.row.get("status") == "ok":  # summarised just now, by this code
+                        _mark_summary_code(out / RUNS_FOLDER / outcome.row["key"])
                     elapsed = time.perf_counter() - clock
                     labels = pending.pop(outcome.row["key"], outcome.row)
                     eta_model.add(labels, float(outcome.row.get("wall_s") or 0.0))
