@@ -26,6 +26,7 @@ plan-study: $(STAMP)
 	$(BIN)/cosim plan lane-change-jerk --out results/plan/lane-change-jerk
 	$(BIN)/cosim plan consecutive --out results/plan/consecutive
 	$(BIN)/cosim plan overtaking --out results/plan/overtaking
+	$(BIN)/cosim plan half-lane --out results/plan/half-lane
 
 ## Whole test suite (unit + SUMO closed-loop; Xvfb and Chromium are installed for the GUI and browser tests
 ## where root and apt-get allow it, scripts/system-deps.sh). pytest's exit 5 ("no tests collected") is passed on

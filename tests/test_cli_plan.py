@@ -100,3 +100,16 @@ def test_sweep_seeds_option_is_parsed_like_runseeds() -> None:
     for bad in ("3:3", "a:b", "1,,2"):
         with pytest.raises(InputError, match="--seeds"):
             parse_seeds(bad)
+
+
+def test_plan_half_lane_moves_half_a_lane_without_conflict(tmp_path: Path) -> None:
+    done = run("plan", "half-lane", "--json", "-o", str(tmp_path))
+    assert done.returncode == 0, done.stderr
+    rows = {row["planner"]: row for row in json.loads(done.stdout)}
+    improved = rows["ttc-double-quintic"]
+    assert improved["feasible"] and improved["ttc_violations"] == 0
+    # the braking car ahead (predicted to stop) makes the planner slow down: a speed below the start
+    assert improved["target_speeds_m_s"][0] < 22.0
+    plan = json.loads((tmp_path / "plan.json").read_text())
+    assert {row["case"] for row in plan} == {"half-lane"}
+    assert (tmp_path / "half-lane-paper-trajectory.png").is_file()

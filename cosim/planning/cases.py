@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 from cosim.errors import InputError
 from cosim.planning.base import EgoState, PlanRequest
-from cosim.planning.manoeuvres import consecutive_lane_change, lane_change, overtaking
+from cosim.planning.manoeuvres import consecutive_lane_change, half_lane_change, lane_change, overtaking
 from cosim.planning.obstacles import ObstacleState
 from cosim.planning.parameters import PlannerParameters
 
@@ -78,6 +78,19 @@ def overtaking_case(config: str = "baseline") -> StudyCase:
                      PlannerParameters(t_safe_s=t_safe, safe_distance_m=distance))
 
 
+def half_lane() -> StudyCase:
+    """The half-lane change of the paper's Figs. 28-29, with the positions its text does not give stated here
+    (assumptions): the ego at 22 m/s moves half a lane (1.75 m) to the left over a nominal 3 s; a braking
+    HDV 35 m ahead in its lane (22 m/s, -1.5 m/s2); a steady HDV 25 m behind in the left lane at 24 m/s; a
+    slower HDV 60 m ahead in the left lane at 18 m/s. T_safe 2.5 s, lambda1 1, lambda2 5. The paper reports
+    a peak lateral speed of about 1.1 m/s and lateral acceleration within +-1 m/s2."""
+    request = PlanRequest(EgoState(speed=22.0), half_lane_change(LANE, 3.0),
+                          (ObstacleState(35.0, 0.0, 22.0, acceleration=-1.5, name="braking HDV"),
+                           ObstacleState(-25.0, LANE, 24.0, name="steady HDV"),
+                           ObstacleState(60.0, LANE, 18.0, name="slow HDV")))
+    return StudyCase("half-lane", "paper", request, PlannerParameters(t_safe_s=2.5, lambda_jerk=1.0, lambda_ttc=5.0))
+
+
 def study_cases(name: str) -> list[StudyCase]:
     """The cases of a named study; an unknown name is an InputError listing the known ones."""
     if name == "lane-change-jerk":
@@ -86,9 +99,11 @@ def study_cases(name: str) -> list[StudyCase]:
         return [consecutive()]
     if name == "overtaking":
         return [overtaking_case()]
+    if name == "half-lane":
+        return [half_lane()]
     if name == "ablation":
         return [builder(config) for builder in (consecutive, overtaking_case) for config in ABLATION]
     raise InputError(f"unknown case {name!r} (expected one of: {', '.join(CASE_NAMES)})", field="case")
 
 
-CASE_NAMES = ("lane-change-jerk", "consecutive", "overtaking", "ablation")
+CASE_NAMES = ("lane-change-jerk", "consecutive", "overtaking", "half-lane", "ablation")

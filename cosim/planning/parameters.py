@@ -37,8 +37,9 @@ class PlannerParameters:
     start_delays_s: tuple[float, ...] = (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0)  # [s] delays of
                                           # each transition searched (rounded to sample_dt_s; each second
                                           # costs lambda_T / T_nom, like duration)
-    speed_changes_m_s: tuple[float, ...] = (0.0, -2.0, -4.0, -6.0, 2.0, 4.0)  # [m/s] target speed minus the
-                                          # ego's speed of the quartic speed changes searched
+    speed_changes_m_s: tuple[float, ...] = (0.0, -2.0, -4.0, -6.0, -9.0, -14.0, 2.0, 4.0)  # [m/s] target
+                                          # speed minus the ego's speed of the quartic speed changes searched
+                                          # (clipped at standstill)
     max_long_accel_m_s2: float = 2.0      # [m/s2] hard bound of a planned speed change
     max_long_decel_m_s2: float = 4.0      # [m/s2] (a safe-braking limit, not an emergency brake)
     max_long_jerk_m_s3: float = 10.0      # [m/s3] (firm braking; SUMO's drivers brake with unbounded jerk)
