@@ -56,7 +56,6 @@ from cosim.planning.obstacles import ObstacleState, predict
 from cosim.planning.parameters import PlannerParameters
 from cosim.planning.polynomials import jerk_gram
 from cosim.planning.speed_profiles import LongitudinalBounds, SpeedChange, evaluate_changes, speed_change
-from cosim.planning.trajectory import PiecewisePolynomial
 
 LateralState = tuple[float, float, float]
 Piece = tuple[float, np.ndarray]

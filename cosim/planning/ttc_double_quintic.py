@@ -26,7 +26,6 @@ cvxpy on the DPP problem built once (``CLARABEL`` / ``OSQP``); tests check that 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, replace
 
 import numpy as np
