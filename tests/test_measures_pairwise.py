@@ -118,8 +118,8 @@ def test_neighbour_without_ego_step_and_missing_column_are_input_errors() -> Non
     nb = neighbour_table([0.3], ["a"])
     with pytest.raises(InputError, match="time_s"):
         pairwise_measures(ego, nb, step_length_s=DT)
-    with pytest.raises(InputError, match="rel_s_m"):
-        pairwise_measures(ego, neighbour_table([0.1], ["a"]).drop(columns="rel_s_m"), step_length_s=DT)
+    with pytest.raises(InputError, match="heading_rad"):
+        pairwise_measures(ego, neighbour_table([0.1], ["a"]).drop(columns="heading_rad"), step_length_s=DT)
     with pytest.raises(InputError, match="step_length_s"):
         pairwise_measures(ego, neighbour_table([0.1], ["a"]), step_length_s=0.0)
 

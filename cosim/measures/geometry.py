@@ -55,17 +55,26 @@ def _overlap(projection: np.ndarray, radius: np.ndarray) -> np.ndarray:
     return np.all(np.abs(projection) < radius, axis=0)
 
 
-def _time_to_touch(projection: np.ndarray, radius: np.ndarray, rate: np.ndarray,
-                   horizon_s: float) -> np.ndarray:
+def _overlap_interval(projection: np.ndarray, radius: np.ndarray,
+                      rate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(first, last): the open interval of the line parameter during which all four slabs hold.
+
+    Empty (``first >= last``) when the line never enters the overlap region. A slab that is never
+    crossed (zero rate) holds for all parameters (inside now) or for none.
+    """
     moving = rate != 0.0
     safe_rate = np.where(moving, rate, 1.0)
     t_low = (-radius - projection) / safe_rate
     t_high = (radius - projection) / safe_rate
-    # a slab that is never crossed holds for all t (inside now) or for none
     inside = np.abs(projection) < radius
     enter = np.where(moving, np.minimum(t_low, t_high), np.where(inside, -np.inf, np.inf))
     leave = np.where(moving, np.maximum(t_low, t_high), np.where(inside, np.inf, -np.inf))
-    first, last = enter.max(axis=0), leave.min(axis=0)
+    return enter.max(axis=0), leave.min(axis=0)
+
+
+def _time_to_touch(projection: np.ndarray, radius: np.ndarray, rate: np.ndarray,
+                   horizon_s: float) -> np.ndarray:
+    first, last = _overlap_interval(projection, radius, rate)
     touches = (first < last) & (last > 0.0) & (first <= horizon_s)
     ttc = np.where(touches, np.maximum(first, 0.0), np.inf)
     invalid = np.isnan(projection).any(0) | np.isnan(rate).any(0) | np.isnan(radius).any(0)
@@ -104,3 +113,25 @@ def overlap_and_time_to_touch(x_a: ArrayLike, y_a: ArrayLike, heading_a: ArrayLi
                                                  x_b, y_b, heading_b, length_b, width_b, speed_b)
     return (_overlap(projection, radius).reshape(shape),
             _time_to_touch(projection, radius, rate, horizon_s).reshape(shape))
+
+
+def path_interval(x_f: ArrayLike, y_f: ArrayLike, heading_f: ArrayLike, length_f: ArrayLike,
+                  width_f: ArrayLike, x_l: ArrayLike, y_l: ArrayLike, heading_l: ArrayLike,
+                  length_l: ArrayLike, width_l: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """Where along its path the follower's outline overlaps the (standing) leader's: (enter, leave) [m].
+
+    The follower ``f`` is moved along the straight line of its heading by a signed distance ``s`` [m]
+    (positive = forwards); its outline overlaps the leader's ``l`` exactly for ``enter < s < leave``.
+    So ``enter`` is the gap: the distance the follower can move along its path before its outline
+    touches the leader's; it is negative (minus the distance it would have to back up) when they
+    overlap now. No overlap anywhere on the line (the leader lies outside the strip the follower's
+    outline sweeps): ``enter = +inf``, ``leave = -inf``. NaN where an input is NaN.
+    """
+    projection, radius, rate, shape = _encounter(x_f, y_f, heading_f, length_f, width_f, 1.0,
+                                                 x_l, y_l, heading_l, length_l, width_l, 0.0)
+    enter, leave = _overlap_interval(projection, radius, rate)
+    hit = enter < leave
+    invalid = np.isnan(projection).any(0) | np.isnan(radius).any(0)
+    enter = np.where(invalid, np.nan, np.where(hit, enter, np.inf))
+    leave = np.where(invalid, np.nan, np.where(hit, leave, -np.inf))
+    return enter.reshape(shape), leave.reshape(shape)

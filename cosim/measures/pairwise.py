@@ -1,25 +1,26 @@
 """Per step and neighbour: lateral overlap, gaps, car-following TTC, TTC_2D, DRAC, footprint overlap.
 
-Frames and inputs (``cosim.schema``): the neighbour's ``rel_s_m``/``rel_d_m`` are its centre's offset
-from the ego's centre in the ego's lane frame, ``rel_vs_m_s`` its absolute velocity along the ego's lane.
-The ego's longitudinal speed along its lane is its logged ``speed_m_s`` as is: SUMO reports a vehicle's
-speed along its lane, with sublane lateral motion on top (measured in SUMO 1.28 with ``changeSublane``
-at 0.5 m/s lateral: ``getSpeed`` 20.000 m/s while the position moved at 20.006 m/s). Global ``x_m``/``y_m``
-are taken to be vehicle centres.
+Inputs (``cosim.schema``): global ``x_m``/``y_m`` (body centres), ``heading_rad``, ``speed_m_s`` (speed
+along the vehicle's lane: SUMO's ``speed``, with sublane lateral motion on top; measured in SUMO 1.28
+with ``changeSublane`` at 0.5 m/s lateral: ``getSpeed`` 20.000 m/s while the position moved at
+20.006 m/s), ``length_m``, ``width_m``. Every measure is computed from the two oriented body outlines
+(no lane frame): a turned body during a lane change is seen as turned. The neighbour's lane-frame
+``rel_*`` columns are not used.
 
-Definitions (one each; the car-following ones are those of :mod:`cosim.planning.safety`, shared with the
-planner's cost):
+Definitions (one each; :mod:`cosim.measures.following` and docs/measures.md):
 
-* ``lateral_overlap``: |rel_d| < (w_ego + w_nb)/2 (strict: touching sides do not overlap).
-* ``gap_m``: |rel_s| - (L_ego + L_nb)/2 [m] when laterally overlapping, NaN otherwise (negative = the
-  bodies overlap). ``centre_distance_m``: Euclidean distance of the centres in global x/y [m].
-* ``neighbour_ahead``: rel_s >= 0; the one behind is the follower. ``closing_speed_m_s`` =
-  v_follower - v_leader along the ego's lane [m/s] (positive = closing). A straddling ego overlaps
-  vehicles in both lanes and so has up to two leaders and two followers.
+* ``same_way``: headings within 30 degrees (SSAM's rear-end class); only these pairs car-follow.
+* ``neighbour_ahead``: the neighbour's centre is ahead of the ego's along the bisector of the two
+  headings (so for a same-way pair the ego is the follower); ``closing_speed_m_s`` = v_follower -
+  v_leader [m/s] (positive = closing).
+* ``lateral_overlap``: same way and the follower's swept outline meets the leader's (strict).
+* ``gap_m``: the distance the follower can move along its heading before its outline touches the
+  leader's [m] (negative = the outlines overlap now), NaN without lateral overlap.
+  ``centre_distance_m``: Euclidean distance of the centres [m].
 * ``ttc_s``: gap / closing speed when laterally overlapping and closing; 0 when laterally overlapping
-  with gap <= 0 (already in contact); +inf otherwise.
+  with gap <= 0 (outlines overlap); +inf otherwise (so crossing and oncoming traffic has +inf).
 * ``ttc2d_s``: :func:`cosim.measures.geometry.time_to_touch` of the two rectangles moving at their
-  speeds along their headings (0 if overlapping now, +inf beyond the horizon).
+  speeds along their headings (0 if overlapping now, +inf beyond the horizon), every pair.
 * ``drac_m_s2``: closing speed^2 / (2 gap) [m/s2] for laterally overlapping, closing pairs with gap > 0;
   0 for pairs not in a closing conflict; NaN in contact (gap <= 0 and closing: counted as a collision).
 * ``footprint_overlap``: the oriented rectangles intersect now.
@@ -30,15 +31,15 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from cosim.measures.following import car_following
 from cosim.measures.geometry import overlap_and_time_to_touch
 from cosim.measures.parameters import TTC2D_HORIZON_S
 from cosim.measures.tables import (check_step_length, ego_row_of_neighbours, require_columns,
                                    sorted_ego_steps)
-from cosim.planning.safety import bumper_gap, car_following_ttc, lateral_overlap
 
 EGO_INPUT_COLUMNS = ("time_s", "x_m", "y_m", "heading_rad", "speed_m_s", "length_m", "width_m")
 NEIGHBOUR_INPUT_COLUMNS = ("time_s", "vehicle_id", "x_m", "y_m", "heading_rad", "speed_m_s",
-                           "length_m", "width_m", "rel_s_m", "rel_d_m", "rel_vs_m_s")
+                           "length_m", "width_m")
 
 PAIRWISE_COLUMNS: tuple[str, ...] = (
     "time_s",
@@ -52,6 +53,7 @@ PAIRWISE_COLUMNS: tuple[str, ...] = (
     "ttc2d_s",
     "drac_m_s2",
     "footprint_overlap",
+    "same_way",
 )
 
 
@@ -61,42 +63,25 @@ def pairwise_arrays(ego: pd.DataFrame, ego_row: np.ndarray, neighbours: pd.DataF
 
     ``ego_row[k]`` is the row of ``ego`` at neighbour row ``k``'s step.
     """
-    def ego_col(name: str) -> np.ndarray:
-        return ego[name].to_numpy(dtype=float)[ego_row]
-
-    def nb_col(name: str) -> np.ndarray:
-        return neighbours[name].to_numpy(dtype=float)
-
-    ego_length, ego_width, ego_speed = ego_col("length_m"), ego_col("width_m"), ego_col("speed_m_s")
-    ego_x, ego_y, ego_heading = ego_col("x_m"), ego_col("y_m"), ego_col("heading_rad")
-    nb_length, nb_width = nb_col("length_m"), nb_col("width_m")
-    rel_s, rel_d, rel_vs = nb_col("rel_s_m"), nb_col("rel_d_m"), nb_col("rel_vs_m_s")
-    nb_x, nb_y = nb_col("x_m"), nb_col("y_m")
-    nb_heading, nb_speed = nb_col("heading_rad"), nb_col("speed_m_s")
-
-    overlap = lateral_overlap(0.0, rel_d, ego_width, nb_width)
-    gap = np.where(overlap, bumper_gap(0.0, rel_s, ego_length, nb_length), np.nan)
-    ahead = rel_s >= 0.0
-    closing = np.where(ahead, ego_speed - rel_vs, rel_vs - ego_speed)
-    ttc = car_following_ttc(0.0, 0.0, ego_speed, rel_s, rel_d, rel_vs, ego_length=ego_length,
-                            ego_width=ego_width, obs_length=nb_length, obs_width=nb_width)
-    conflict = overlap & (closing > 0.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        drac = np.where(conflict, closing ** 2 / (2.0 * gap), 0.0)
-    drac = np.where(conflict & ~(gap > 0.0), np.nan, drac)
-    footprint, ttc2d = overlap_and_time_to_touch(ego_x, ego_y, ego_heading, ego_length, ego_width,
-                                                 ego_speed, nb_x, nb_y, nb_heading, nb_length, nb_width,
-                                                 nb_speed, horizon_s=ttc2d_horizon_s)
+    names = ("x_m", "y_m", "heading_rad", "speed_m_s", "length_m", "width_m")
+    ego_values = {name: ego[name].to_numpy(dtype=float)[ego_row] for name in names}
+    nb_values = {name: neighbours[name].to_numpy(dtype=float) for name in names}
+    following = car_following(ego_values, nb_values)
+    body = ("x_m", "y_m", "heading_rad", "length_m", "width_m", "speed_m_s")  # the geometry's order
+    footprint, ttc2d = overlap_and_time_to_touch(
+        *(ego_values[k] for k in body), *(nb_values[k] for k in body), horizon_s=ttc2d_horizon_s)
     return {
-        "neighbour_ahead": ahead,
-        "lateral_overlap": overlap,
-        "gap_m": gap,
-        "centre_distance_m": np.hypot(nb_x - ego_x, nb_y - ego_y),
-        "closing_speed_m_s": closing,
-        "ttc_s": np.asarray(ttc, dtype=float),
+        "neighbour_ahead": following["ego_follows"],
+        "lateral_overlap": following["lateral_overlap"],
+        "gap_m": following["gap_m"],
+        "centre_distance_m": np.hypot(nb_values["x_m"] - ego_values["x_m"],
+                                      nb_values["y_m"] - ego_values["y_m"]),
+        "closing_speed_m_s": following["closing_speed_m_s"],
+        "ttc_s": following["ttc_s"],
         "ttc2d_s": ttc2d,
-        "drac_m_s2": drac,
+        "drac_m_s2": following["drac_m_s2"],
         "footprint_overlap": footprint,
+        "same_way": following["same_way"],
     }
 
 
