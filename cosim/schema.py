@@ -78,6 +78,8 @@ SAFETY_SUMMARY_COLUMNS: tuple[str, ...] = (
     "collisions",
     "hdv_emergency_brakes",
     "ego_teleports",
+    "min_ttc2d_crossing_s",  # minimum TTC_2D over pairs with headings 30 degrees or more apart [s]
+    "min_pet_s",           # minimum post-encroachment time of crossing / merging encounters [s]
 )
 COMFORT_SUMMARY_COLUMNS: tuple[str, ...] = (
     "max_lat_jerk_m_s3",

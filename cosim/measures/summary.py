@@ -4,7 +4,12 @@ Per-step ego measures (``EGO_MEASURE_COLUMNS``, one row per ego step) take, over
 step, the minimum TTC, TTC_2D and gap (gap only over laterally overlapping neighbours) and the maximum
 DRAC. Summary definitions (columns of ``cosim.schema``):
 
-* ``min_ttc_s``, ``min_ttc2d_s``: minimum over the run (+inf: never in conflict).
+* ``min_ttc_s``, ``min_ttc2d_s``: minimum over the run (+inf: never in conflict). Car-following TTC
+  only between vehicles going the same way (:mod:`cosim.measures.following`); TTC_2D over all pairs.
+* ``min_ttc2d_crossing_s``: minimum TTC_2D over pairs whose headings differ by 30 degrees or more
+  (crossing, merging at an angle, oncoming), +inf without one.
+* ``min_pet_s``: minimum post-encroachment time over crossing and merging encounters
+  (:mod:`cosim.measures.encroachment`), +inf without one.
 * ``share_ttc_below_{1,2,3}s``: fraction of ego steps whose minimum TTC is below 1, 2, 3 s.
 * ``tet_*``, ``tit_*``: :mod:`cosim.measures.exposure` on the per-step minimum TTC (ego-centred).
 * ``max_drac_m_s2``: maximum over pairs (0 without a closing conflict).
@@ -24,6 +29,7 @@ import numpy as np
 import pandas as pd
 
 from cosim.measures.comfort import comfort_summary
+from cosim.measures.encroachment import post_encroachment
 from cosim.measures.events import (CollisionReport, collision_pairs, emergency_brake_episodes,
                                    own_collision_pairs)
 from cosim.measures.exposure import (per_step_maximum, per_step_minimum, share_below, time_exposed_s,
@@ -87,6 +93,16 @@ def _finite_min(values: np.ndarray, empty: float) -> float:
     return float(valid.min()) if valid.size else empty
 
 
+def _min_pet(ego: pd.DataFrame, ego_step: np.ndarray, neighbours: pd.DataFrame, neighbour_step: np.ndarray,
+             step_length_s: float) -> float:
+    keys = ("x_m", "y_m", "heading_rad", "length_m", "width_m")
+    table = post_encroachment(ego_step, {k: ego[k].to_numpy(dtype=float) for k in keys}, neighbour_step,
+                              neighbours["vehicle_id"].to_numpy(),
+                              {k: neighbours[k].to_numpy(dtype=float) for k in keys},
+                              step_length_s=step_length_s)
+    return float(table["pet_s"].min()) if len(table) else float("inf")
+
+
 def summarise(ego_steps: pd.DataFrame, neighbour_steps: pd.DataFrame, *, step_length_s: float,
               ego_id: str, sumo_collisions: Iterable[CollisionReport] = (), ego_teleports: int = 0,
               parameters: MeasureParameters = MeasureParameters()) -> dict[str, float | int]:
@@ -101,9 +117,12 @@ def summarise(ego_steps: pd.DataFrame, neighbour_steps: pd.DataFrame, *, step_le
     ego, ego_step, rows, neighbour_step, pairs = _prepare(ego_steps, neighbour_steps, step_length_s, parameters)
     per_step = _ego_measure_arrays(ego, rows, pairs)
     min_ttc = per_step["min_ttc_s"]
+    crossing = ~pairs["same_way"]
     summary: dict[str, float | int] = {
         "min_ttc_s": float(min_ttc.min()),
         "min_ttc2d_s": float(np.nanmin(per_step["min_ttc2d_s"], initial=np.inf)),
+        "min_ttc2d_crossing_s": float(np.nanmin(pairs["ttc2d_s"][crossing], initial=np.inf)),
+        "min_pet_s": _min_pet(ego, ego_step, neighbour_steps, neighbour_step, step_length_s),
     }
     for threshold in TTC_SHARE_THRESHOLDS_S:
         summary[f"share_ttc_below_{threshold:g}s"] = share_below(min_ttc, threshold)
