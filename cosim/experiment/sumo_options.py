@@ -60,14 +60,21 @@ def fcd_options(sumo_dir: Path, ego_id: str, radius_m: float = FCD_RADIUS_M) -> 
             "--device.fcd.radius", repr(float(radius_m))]
 
 
+SSM_MEASURES = "TTC DRAC PET"
+SSM_THRESHOLDS = "10 0 5"  # [s], [m/s2], [s]: log every encounter with TTC <= 10 s, any DRAC, PET <= 5 s
+
+
 def ssm_options(sumo_dir: Path, ego_id: str) -> list[str]:
-    """SUMO options that equip ``ego_id`` with an SSM device logging TTC and DRAC per step (DESIGN 4);
-    thresholds 10 s / 0 m/s2 so that every encounter is logged, for cross-checks."""
-    return ["--device.ssm.explicit", ego_id, "--device.ssm.measures", "TTC DRAC",
+    """SUMO options that equip ``ego_id`` with an SSM device logging TTC and DRAC per step and PET per
+    conflict (DESIGN 4); thresholds so that every encounter is logged, for cross-checks.
+
+    SSM writes its values with SUMO's output precision (``--precision``, 2 decimals by default). It is
+    not set here, so that ``--sumo-arg precision=N`` composes with ``--ssm`` (SUMO rejects an option
+    given twice: "A value for the option 'precision' was already set")."""
+    return ["--device.ssm.explicit", ego_id, "--device.ssm.measures", SSM_MEASURES,
             "--device.ssm.trajectories", "true", "--device.ssm.range", "100",
-            "--device.ssm.thresholds", "10 0",
-            "--device.ssm.file", str(sumo_dir / SSM_FILE), "--device.ssm.write-lane-positions", "true",
-            "--precision", "4"]  # SSM writes TTC with the output precision (default 2 decimals)
+            "--device.ssm.thresholds", SSM_THRESHOLDS,
+            "--device.ssm.file", str(sumo_dir / SSM_FILE), "--device.ssm.write-lane-positions", "true"]
 
 
 __all__ = ["FCD_FILE", "SSM_FILE", "fcd_options", "is_output_option", "parse_sumo_args", "ssm_options",
