@@ -1,26 +1,45 @@
-"""Our car-following TTC against SUMO's SSM device, per (step, neighbour), on real closed-loop runs.
+"""Our measures against SUMO's SSM device, per (step, neighbour), on real closed-loop runs.
 
-What is compared. SSM (``cosim.measures.ssm``) logs the ego's encounters with TTC = gap / (v_follower -
-v_leader), gap = leader's back minus follower's front position along their shared lane, speeds after the
-step. We recompute ours with :func:`cosim.measures.pairwise.pairwise_measures` from the stored tables. Only
-SSM rows of type 2/3 (following, ego follower/leader) with ego and foe on the same lane are compared, and
-only where our definition also sees a car-following pair (lateral overlap): SSM's "same lane" ignores the
-sublane offset, ours ignores lanes (it covers adjacent-lane and straddling conflicts SSM does not see).
+Following encounters. SSM (``cosim.measures.ssm``) logs the ego's encounters with TTC = gap /
+(v_follower - v_leader), gap = leader's back minus follower's front position along their shared lane
+(back = front - length), speeds after the step. We recompute ours with
+:func:`cosim.measures.pairwise.pairwise_measures` from the stored tables. SSM rows of type 2/3 (following,
+ego follower/leader) with ego and foe on the same lane are compared where our definition also sees a
+car-following pair (same way, lateral overlap of the outlines).
 
 Time alignment (measured, see ``SSM_TIME_OFFSET_STEPS``): SSM's row at ``time`` t is the state after the
 step t -> t + dt, which our tables log at ``time_s`` t + dt (before the next step). A shift of 0 or 2
 steps gives median differences of 0.15-3 s; a shift of 1 gives 0.003 s. The ego's lane and lane position
 must then agree too (checked). SSM's last row (state at the end time) has no logged counterpart.
 
-Tolerance. SSM writes TTC with 2 decimals (+-0.005 s); the speeds are the same SUMO doubles. The one
-systematic difference is a convention: our gap puts a vehicle's ends at its centre +- length/2 *along
-the ego's lane*, while SSM takes lane positions (back = front - length along the lane). A vehicle whose
-heading deviates by ``a`` from its lane (SUMO tilts vehicles that move sideways, e.g. one stopped at the
-end of the acceleration lane at 15 deg, or the ego during its lane change) is therefore shorter in our
-gap by (length/2)(1 - cos a) at the centre-projected end. So ours = SSM + [L_lead/2 (1 - cos a_lead) -
-L_follow/2 (1 - cos a_follow)] / closing speed exactly; with this term we require 0.05 s everywhere, and
-without it 0.05 s where both vehicles are within 1 deg of their lane. (Measured raw differences: up to
-0.37 s at TTC < 10 s behind an HDV stopped at 15 deg; they grow without bound as the closing speed -> 0.)
+Where the two differ, and why. The speeds are the same SUMO doubles, so the closing speed is the same;
+the one systematic difference is the gap. Ours is the distance the follower's *outline* can move along
+its heading before touching the leader's outline; SSM's takes lane positions, i.e. the body as an
+untilted box along the lane. A vehicle whose heading deviates by ``a`` from its lane (SUMO tilts vehicles
+that move sideways: one stopped at the end of the acceleration lane at 15 deg, the ego during its lane
+change) reaches L (1 - cos a) + W |sin a| / 2 less or more along the lane at its back and
+W |sin a| / 2 at its front than that box, when the follower's path covers the whole width; when it
+covers only part of a turned body (the lane-changing ego half across the line), the first contact is on
+that body's side, up to a body length further forward (measured: 2.26 m on issue 15's highway run, ego
+turned 5 deg, the follower in the ego's target lane). So we require: ours = SSM's TTC x (our gap / SSM's
+gap) within 0.05 s (SSM's gap from its own lane positions: the gap is the only difference; TTCs compared
+up to 100 s), raw agreement within 0.05 s where both vehicles are within 1 deg of their lane, and
+|our gap - SSM's gap| beyond the full-width tilt bound (plus the follower's path along its heading, not
+the lane: gap (1/cos a - 1)) only with a turned body and by at most a body length more.
+The runs ask SUMO for 4 decimals (``--sumo-arg precision=4``, composing with ``--ssm``).
+
+Adjacent-lane encounters (type 4). SSM gives them no TTC. Ours sees a car-following conflict where an
+outline reaches across: the lane-changing ego turned by ~5 deg (issue 15's highway example) or a neighbour
+turned into the ego's lane. Checked: every such row has a body turned by more than 0.5 deg from its lane,
+or centres closer than the half-width sum (sublane positions overlapping across a lane line).
+
+Crossing and merging encounters (types 5-11, 20). SSM estimates conflict entry times along both routes
+to a conflict point; ours measures crossing traffic by TTC_2D (constant headings) and PET, and never by
+car-following TTC. Checked: SSM's crossing rows are all pairs whose headings differ by 30 deg or more
+(so ours gives them no car-following TTC: issue 15's oncoming car scored as car following cannot
+recur). Reported: SSM merging rows with a finite TTC where ours has none (SSM extrapolates along the
+route through the junction; a straight-line TTC_2D does not), and our PETs beside SSM's (SSM writes PET
+only when both vehicles have passed the conflict area while the encounter is tracked).
 """
 
 from __future__ import annotations
@@ -37,25 +56,40 @@ from cosim.errors import InputError
 from cosim.experiment.runner import RunSpec, run
 from cosim.experiment.scenario import load_scenario
 from cosim.experiment.store import EGO_STEPS_FILE, NEIGHBOUR_STEPS_FILE
+from cosim.measures.encroachment import post_encroachment
 from cosim.measures.pairwise import pairwise_measures
 from cosim.measures.ssm import (ENCOUNTER_FOLLOWING_FOLLOWER, ENCOUNTER_FOLLOWING_LEADER, SSM_STEP_COLUMNS,
                                 SSM_TIME_OFFSET_STEPS, read_ssm_steps)
 from cosim.sumo.netbuild import net_file
 
 STEP_LENGTH_S = 0.1           # [s] step of the bundled scenarios
-TTC_TOLERANCE_S = 0.05        # [s] required agreement (SSM prints 2 decimals: +-0.005 s)
-LANE_POSITION_TOLERANCE_M = 0.006  # [m] SSM prints lane positions with 2 decimals
+TTC_TOLERANCE_S = 0.05        # [s] required agreement (SSM prints 4 decimals here)
+LANE_POSITION_TOLERANCE_M = 0.006  # [m] SSM prints lane positions with 4 decimals here
+SSM_PRECISION_ARGS = ("precision=4",)  # --sumo-arg: SSM writes with SUMO's output precision
+TURNED_RAD = math.radians(0.5)  # a body this far from its lane's direction is "turned"
+COMPARED_UP_TO_S = 100.0  # [s] TTCs compared as min(TTC, this): beyond, 4-decimal lane positions over a
+#                            closing speed near 0 leave more than the tolerance
+SAME_WAY_RAD = math.radians(30.0)  # cosim.measures.following.SAME_WAY_MAX_ANGLE_RAD
 ALIGNED_HEADING_RAD = math.radians(1.0)  # both vehicles this close to their lane: no tilt term needed
 CRITICAL_TTC_S = 10.0         # [s] the comparison must include TTCs below this ...
 MIN_CRITICAL_ROWS = 100       # ... in at least this many rows over all runs
 MIN_ROWS_PER_RUN = 50         # and every run must compare at least this many rows
 MIN_ALIGNED_ROWS = 100        # rows compared without the tilt term, over all runs
+PET_KEYS = ("x_m", "y_m", "heading_rad", "length_m", "width_m")
 
 # (scenario, planner, seed, duration [s]): runs whose ego has TTCs below 10 s with a same-lane leader or
-# follower (measured: minimum TTC 2.16 s, 6.36 s and 1.93 s). Warm-up is 60 s on both networks.
+# follower (measured: minimum TTC 2.16 s, 6.36 s and 1.93 s; warm-up 60 s on both networks), issue 15's
+# highway run (adjacent-lane encounters of the turned ego) and an intersection run (crossing, merging).
 RUNS = (("ramp", "ttc-double-quintic", 1, 120.0),
         ("highway", "ttc-double-quintic", 4, 150.0),
-        ("ramp", "sumo", 1, 120.0))
+        ("ramp", "sumo", 1, 120.0),
+        ("highway", "ttc-double-quintic", 3, 100.0),
+        ("intersection", "ttc-double-quintic", 1, 140.0))
+ADJACENT_RUN = ("highway", "ttc-double-quintic", 3, 100.0)
+CROSSING_RUN = ("intersection", "ttc-double-quintic", 1, 140.0)
+ENCOUNTER_ADJACENT = 4
+ENCOUNTERS_MERGING = (5, 6, 7, 8)
+ENCOUNTERS_CROSSING = (9, 10, 11, 20)  # crossing, crossing leader / follower, oncoming
 
 
 # --- the parser, on hand-written files --------------------------------------------------------------------
@@ -172,12 +206,14 @@ def following_comparison(run_dir: Path, scenario: str) -> tuple[pd.DataFrame, di
     neighbours = pd.read_parquet(run_dir / NEIGHBOUR_STEPS_FILE)
     ours = pairwise_measures(ego, neighbours, step_length_s=STEP_LENGTH_S)
     ours["step"] = np.rint(ours["time_s"] / STEP_LENGTH_S).astype(np.int64)
-    ours[["foe_heading_rad", "foe_length_m"]] = neighbours[["heading_rad", "length_m"]].to_numpy()
+    ours[["foe_heading_rad", "foe_length_m", "foe_width_m"]] = neighbours[["heading_rad", "length_m",
+                                                                           "width_m"]].to_numpy()
     ego_columns = ego.assign(step=np.rint(ego["time_s"] / STEP_LENGTH_S).astype(np.int64),
                              our_ego_lane=ego["edge_id"].astype(str) + "_" + ego["lane_index"].astype(str))
     ego_columns = ego_columns.rename(columns={"heading_rad": "ego_heading_rad", "length_m": "ego_length_m",
-                                              "speed_m_s": "ego_speed_m_s", "lane_pos_m": "our_ego_lane_pos_m"})
-    ours = ours.merge(ego_columns[["step", "ego_heading_rad", "ego_length_m", "ego_speed_m_s",
+                                              "width_m": "ego_width_m", "speed_m_s": "ego_speed_m_s",
+                                              "lane_pos_m": "our_ego_lane_pos_m"})
+    ours = ours.merge(ego_columns[["step", "ego_heading_rad", "ego_length_m", "ego_width_m", "ego_speed_m_s",
                                    "our_ego_lane_pos_m", "our_ego_lane"]], on="step")
     ssm = ssm.assign(step=np.rint(ssm["time_s"] / STEP_LENGTH_S).astype(np.int64) + SSM_TIME_OFFSET_STEPS)
     last_step = int(ours["step"].max()) if len(ours) else -1
@@ -194,25 +230,62 @@ def following_comparison(run_dir: Path, scenario: str) -> tuple[pd.DataFrame, di
                      headings.at(joined["ego_lane"].to_numpy(), joined["ego_lane_pos_m"].to_numpy(float)))
     foe_tilt = _tilt(joined["foe_heading_rad"].to_numpy(float),
                      headings.at(joined["foe_lane"].to_numpy(), joined["foe_lane_pos_m"].to_numpy(float)))
+    assert np.isfinite(ego_tilt).all() and np.isfinite(foe_tilt).all(), "a lane heading could not be evaluated"
     ego_leads = (joined["encounter_type"] == ENCOUNTER_FOLLOWING_LEADER).to_numpy()
-    ego_shift = 0.5 * joined["ego_length_m"].to_numpy(float) * (1.0 - np.cos(ego_tilt))
-    foe_shift = 0.5 * joined["foe_length_m"].to_numpy(float) * (1.0 - np.cos(foe_tilt))
-    joined["gap_convention_m"] = np.where(ego_leads, ego_shift - foe_shift, foe_shift - ego_shift)
-    assert np.isfinite(joined["gap_convention_m"]).all(), "a lane heading could not be evaluated"
+    ego_front, foe_front = joined["ego_lane_pos_m"].to_numpy(float), joined["foe_lane_pos_m"].to_numpy(float)
+    ego_length, foe_length = joined["ego_length_m"].to_numpy(float), joined["foe_length_m"].to_numpy(float)
+    joined["ssm_gap_m"] = np.where(ego_leads, ego_front - ego_length - foe_front, foe_front - foe_length - ego_front)
+    width = joined[["ego_width_m", "foe_width_m"]].to_numpy(float)
+    follower_tilt = np.where(ego_leads, foe_tilt, ego_tilt)
+    joined["tilt_bound_m"] = (ego_length * (1 - np.cos(ego_tilt)) + width[:, 0] * np.abs(np.sin(ego_tilt))
+                              + foe_length * (1 - np.cos(foe_tilt)) + width[:, 1] * np.abs(np.sin(foe_tilt))
+                              + np.abs(joined["ssm_gap_m"]) * (1 / np.cos(follower_tilt) - 1))
     joined["aligned"] = (np.abs(ego_tilt) < ALIGNED_HEADING_RAD) & (np.abs(foe_tilt) < ALIGNED_HEADING_RAD)
+    joined["ego_tilt_rad"], joined["foe_tilt_rad"] = ego_tilt, foe_tilt
     return joined, counts
 
 
+def encounter_comparison(run_dir: Path, scenario: str) -> pd.DataFrame:
+    """Every SSM row (all encounter types) joined with our pairwise measures of that foe at that step,
+    with the heading difference of the pair, each body's turn from its lane and the upright overlap test
+    (|rel_d| below the half-width sum)."""
+    ssm = read_ssm_steps(run_dir / "sumo" / "ssm.xml")
+    ego = pd.read_parquet(run_dir / EGO_STEPS_FILE)
+    neighbours = pd.read_parquet(run_dir / NEIGHBOUR_STEPS_FILE)
+    ours = pairwise_measures(ego, neighbours, step_length_s=STEP_LENGTH_S)
+    ours["step"] = np.rint(ours["time_s"] / STEP_LENGTH_S).astype(np.int64)
+    ours[["foe_heading_rad", "rel_d_m", "foe_width_m"]] = neighbours[["heading_rad", "rel_d_m", "width_m"]].to_numpy()
+    ego_columns = ego.assign(step=np.rint(ego["time_s"] / STEP_LENGTH_S).astype(np.int64))
+    ego_columns = ego_columns.rename(columns={"heading_rad": "ego_heading_rad", "width_m": "ego_width_m"})
+    ours = ours.merge(ego_columns[["step", "ego_heading_rad", "ego_width_m"]], on="step")
+    ssm = ssm.assign(step=np.rint(ssm["time_s"] / STEP_LENGTH_S).astype(np.int64) + SSM_TIME_OFFSET_STEPS)
+    joined = ssm.drop(columns="time_s").merge(ours, left_on=["step", "foe_id"], right_on=["step", "vehicle_id"])
+    joined["pair_turn_rad"] = np.abs(_tilt(joined["foe_heading_rad"].to_numpy(float),
+                                           joined["ego_heading_rad"].to_numpy(float)))
+    headings = LaneHeadings(scenario)
+    for who in ("ego", "foe"):
+        joined[f"{who}_turn_rad"] = np.abs(_tilt(joined[f"{who}_heading_rad"].to_numpy(float), headings.at(
+            joined[f"{who}_lane"].to_numpy(), joined[f"{who}_lane_pos_m"].to_numpy(float))))
+    joined["upright_overlap"] = joined["rel_d_m"].abs() < 0.5 * (joined["ego_width_m"] + joined["foe_width_m"])
+    return joined
+
+
 @pytest.fixture(scope="module")
-def comparisons(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple, tuple[pd.DataFrame, dict[str, int]]]:
+def run_dirs(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple, Path]:
     root = tmp_path_factory.mktemp("ssm_runs")
-    result = {}
+    folders = {}
     for scenario, planner, seed, duration in RUNS:
         out = root / f"{scenario}-{planner}-{seed}"
-        summary = run(RunSpec(scenario, planner=planner, seed=seed, duration_s=duration, ssm=True), out).summary
+        summary = run(RunSpec(scenario, planner=planner, seed=seed, duration_s=duration, ssm=True,
+                              sumo_args=SSM_PRECISION_ARGS), out).summary
         assert summary["status"] == "ok", summary["error"]
-        result[(scenario, planner, seed, duration)] = following_comparison(out, scenario)
-    return result
+        folders[(scenario, planner, seed, duration)] = out
+    return folders
+
+
+@pytest.fixture(scope="module")
+def comparisons(run_dirs) -> dict[tuple, tuple[pd.DataFrame, dict[str, int]]]:
+    return {key: following_comparison(folder, key[0]) for key, folder in run_dirs.items()}
 
 
 def _listing(rows: pd.DataFrame, value: pd.Series, limit: int = 15) -> str:
@@ -239,12 +312,20 @@ def test_car_following_ttc_agrees_with_ssm(comparisons, key) -> None:
     one_sided = joined[ours_finite != ssm_finite]
     assert one_sided.empty, "finite on one side only (pair, time):\n" + _listing(one_sided, one_sided["gap_m"])
     both = joined[ours_finite & ssm_finite]
-    expected = both["ssm_ttc_s"] + both["gap_convention_m"] / both["closing_speed_m_s"]
-    difference = (both["ttc_s"] - expected).abs()
-    raw = (both["ttc_s"] - both["ssm_ttc_s"]).abs()
+    capped = both["ttc_s"] <= COMPARED_UP_TO_S
+    expected = (both["ssm_ttc_s"] * both["gap_m"] / both["ssm_gap_m"]).where(capped, COMPARED_UP_TO_S)
+    difference = (both["ttc_s"].clip(upper=COMPARED_UP_TO_S) - expected.clip(upper=COMPARED_UP_TO_S)).abs()
+    raw = (both["ttc_s"] - both["ssm_ttc_s"]).abs().where(capped, 0.0)
+    gap_difference = (both["gap_m"] - both["ssm_gap_m"]).abs()
+    worst = both.assign(value=gap_difference).sort_values("value").iloc[-1]
     report = (f"{key}: {len(both)} rows compared ({int((both['ttc_s'] < CRITICAL_TTC_S).sum())} below "
-              f"{CRITICAL_TTC_S:g} s, {both['foe_id'].nunique()} foes), left out {counts}; max |diff| with the "
-              f"gap-convention term {difference.max():.4f} s, raw {raw.max():.4g} s")
+              f"{CRITICAL_TTC_S:g} s, {both['foe_id'].nunique()} foes), left out {counts}; max |diff| with SSM's "
+              f"TTC rescaled to our gap {difference.max():.4f} s, raw {raw.max():.4g} s; |gap diff| max "
+              f"{gap_difference.max():.4f} m (t={worst['time_s']:.1f} s, foe {worst['foe_id']}, turned "
+              f"{math.degrees(max(abs(worst['ego_tilt_rad']), abs(worst['foe_tilt_rad']))):.2f} deg), "
+              f"{int((gap_difference > both['tilt_bound_m'] + LANE_POSITION_TOLERANCE_M).sum())} rows beyond the "
+              f"full-overlap tilt bound, "
+              f"aligned rows max {gap_difference[both['aligned']].max():.4f} m")
     print(report)
     assert len(both) >= MIN_ROWS_PER_RUN, report
     assert not difference.isna().any()
@@ -253,6 +334,14 @@ def test_car_following_ttc_agrees_with_ssm(comparisons, key) -> None:
     aligned = both["aligned"]
     bad_raw = aligned & (raw > TTC_TOLERANCE_S)
     assert not bad_raw.any(), report + "\naligned disagreements:\n" + _listing(both[bad_raw], raw[bad_raw])
+    # beyond the bound only where a turned body is seen partly by the follower's path: first contact on
+    # its side, up to a body length from its back
+    beyond = gap_difference > both["tilt_bound_m"] + LANE_POSITION_TOLERANCE_M
+    turned = (both["ego_tilt_rad"].abs() > TURNED_RAD) | (both["foe_tilt_rad"].abs() > TURNED_RAD)
+    length = both[["ego_length_m", "foe_length_m"]].max(axis=1)
+    unexplained = beyond & (~turned | (gap_difference > length + both["tilt_bound_m"]))
+    assert not unexplained.any(), report + "\nunexplained gap differences:\n" + _listing(
+        both[unexplained], gap_difference[unexplained])
 
 
 @pytest.mark.sumo
@@ -263,3 +352,49 @@ def test_comparison_covers_critical_and_aligned_encounters(comparisons) -> None:
     aligned = int(compared["aligned"].sum())
     assert critical >= MIN_CRITICAL_ROWS, f"only {critical} compared rows with TTC < {CRITICAL_TTC_S:g} s"
     assert aligned >= MIN_ALIGNED_ROWS, f"only {aligned} compared rows with both vehicles aligned"
+
+
+@pytest.mark.sumo
+def test_adjacent_lane_encounters_where_an_outline_reaches_across(run_dirs) -> None:
+    rows = []
+    for key, folder in run_dirs.items():
+        joined = encounter_comparison(folder, key[0])
+        adjacent = joined[joined["encounter_type"] == ENCOUNTER_ADJACENT]
+        assert adjacent["ssm_ttc_s"].isna().all(), f"{key}: SSM gave an adjacent-lane TTC"
+        rows.append(adjacent[adjacent["lateral_overlap"].astype(bool)].assign(run=str(key)))
+    seen = pd.concat(rows)
+    turned = (seen["ego_turn_rad"] > TURNED_RAD) | (seen["foe_turn_rad"] > TURNED_RAD)
+    unexplained = seen[~turned & ~seen["upright_overlap"]]
+    print(f"adjacent-lane rows where ours car-follows: {len(seen)} ({int(turned.sum())} with a body turned "
+          f"> 0.5 deg, {int((~turned).sum())} with untilted bodies overlapping across the lane line), "
+          f"{int(np.isfinite(seen['ttc_s']).sum())} with a finite TTC (min {seen['ttc_s'].min():.2f} s)")
+    assert unexplained.empty, unexplained[["run", "foe_id", "gap_m", "rel_d_m", "ego_turn_rad"]].to_string()
+    in_issue_run = seen[seen["run"] == str(ADJACENT_RUN)]
+    assert (np.isfinite(in_issue_run["ttc_s"]) & (in_issue_run["ego_turn_rad"] > TURNED_RAD)).any(), \
+        "issue 15's highway run shows no adjacent-lane conflict of the turned ego"
+
+
+@pytest.mark.sumo
+def test_crossing_encounters_are_not_car_following(run_dirs) -> None:
+    joined = encounter_comparison(run_dirs[CROSSING_RUN], CROSSING_RUN[0])
+    crossing = joined[joined["encounter_type"].isin(ENCOUNTERS_CROSSING)]
+    merging = joined[joined["encounter_type"].isin(ENCOUNTERS_MERGING)]
+    assert len(crossing) > 100, f"only {len(crossing)} crossing rows"
+    assert (crossing["pair_turn_rad"] >= SAME_WAY_RAD).all(), crossing["pair_turn_rad"].min()
+    assert not np.isfinite(crossing["ttc_s"]).any()
+    ssm_only = merging[np.isfinite(merging["ssm_ttc_s"]) & ~np.isfinite(merging["ttc_s"])
+                       & ~np.isfinite(merging["ttc2d_s"])]
+    ego, neighbours = (pd.read_parquet(run_dirs[CROSSING_RUN] / name) for name in (EGO_STEPS_FILE, NEIGHBOUR_STEPS_FILE))
+    pets = post_encroachment(np.rint(ego.sort_values("time_s")["time_s"] / STEP_LENGTH_S).astype(int).to_numpy(),
+                             {k: ego.sort_values("time_s")[k].to_numpy(float) for k in PET_KEYS},
+                             np.rint(neighbours["time_s"] / STEP_LENGTH_S).astype(int).to_numpy(),
+                             neighbours["vehicle_id"].to_numpy(),
+                             {k: neighbours[k].to_numpy(float) for k in PET_KEYS}, step_length_s=STEP_LENGTH_S)
+    ssm_foes = set(joined["foe_id"])
+    print(f"{CROSSING_RUN}: {len(crossing)} crossing/oncoming rows, all >= 30 deg apart, none car-following; "
+          f"{len(merging)} merging rows, {len(ssm_only)} with an SSM TTC (min {ssm_only['ssm_ttc_s'].min():.2f} s) "
+          f"where ours has neither TTC nor TTC_2D; our PETs: "
+          + ", ".join(f"{r.vehicle_id} {r.pet_s:.1f} s at {np.degrees(r.conflict_angle_rad):.0f} deg"
+                      for r in pets.itertuples()))
+    assert len(pets) > 0 and set(pets["vehicle_id"]) <= set(neighbours["vehicle_id"])
+    assert set(pets.loc[pets["pet_s"] < 5.0, "vehicle_id"]) <= ssm_foes, "a PET conflict SSM never saw"
