@@ -149,3 +149,21 @@ def test_ttc_and_drac_are_the_same_seen_from_either_vehicle() -> None:
                                    rtol=1e-12, atol=1e-9, err_msg=column)
     assert forward["lateral_overlap"].any() and (~forward["lateral_overlap"]).any()
     assert np.isfinite(forward["ttc_s"]).any()
+
+
+def test_negative_gap_and_zero_ttc_only_with_overlapping_outlines() -> None:
+    # Random scenes of turned bodies: a negative gap or TTC 0 (other than gap exactly 0) implies that the
+    # outlines overlap, and overlapping same-way outlines always give a negative gap and TTC 0.
+    rng = np.random.default_rng(21)
+    n = 3000
+    time = np.arange(n) * DT
+    ego = ego_table(time, heading_rad=rng.uniform(-0.15, 0.15, n), speed_m_s=rng.uniform(0, 30, n),
+                    length_m=5.0, width_m=1.8)
+    nb = neighbour_table(time, "v", x_m=rng.uniform(-9, 9, n), y_m=rng.uniform(-3, 3, n),
+                         heading_rad=rng.uniform(-0.3, 0.3, n), speed_m_s=rng.uniform(0, 30, n),
+                         length_m=rng.uniform(4, 12, n), width_m=rng.uniform(1.6, 2.5, n))
+    table = pairwise_measures(ego, nb, step_length_s=DT)
+    overlap = table["footprint_overlap"].to_numpy(bool)
+    assert overlap.sum() > 200 and (~overlap & table["lateral_overlap"]).sum() > 200
+    np.testing.assert_array_equal((table["gap_m"] < 0).to_numpy(), overlap)
+    np.testing.assert_array_equal((table["ttc_s"] == 0).to_numpy(), overlap)
