@@ -43,13 +43,14 @@ PET_COLUMNS: tuple[str, ...] = (
 
 
 def _largest_turn(heading_rad: np.ndarray, window: int) -> np.ndarray:
-    """Per sample: the largest heading change [rad] to any sample at most ``window`` rows away."""
-    turn = np.zeros(heading_rad.shape)
-    for k in range(1, min(window, len(heading_rad) - 1) + 1):
-        change = heading_difference(heading_rad[:-k], heading_rad[k:])
-        turn[:-k] = np.maximum(turn[:-k], change)
-        turn[k:] = np.maximum(turn[k:], change)
-    return turn
+    """Per sample: an upper bound [rad] of the heading change to any sample at most ``window`` rows
+    away (the range of the unwrapped heading over those samples, which is at least the wrapped change)."""
+    if heading_rad.size == 0:
+        return np.zeros(0)
+    unwrapped = np.unwrap(heading_rad)
+    padded_high = np.pad(unwrapped, window, mode="edge")
+    windows = np.lib.stride_tricks.sliding_window_view(padded_high, 2 * window + 1)
+    return np.maximum(windows.max(axis=1) - unwrapped, unwrapped - windows.min(axis=1))
 
 
 def _empty() -> pd.DataFrame:
@@ -100,8 +101,8 @@ def post_encroachment(ego_step: np.ndarray, ego: dict[str, np.ndarray], neighbou
             index, row = open_rows[present], row[present]
             e = [v[row] for v in ego_values]
             n = [v[index] for v in nb_values]
-            near = (np.hypot(e[0] - n[0], e[1] - n[1]) < ego_reach[row] + nb_reach[index]) \
-                & (heading_difference(e[2], n[2]) >= min_angle_rad)
+            near = np.hypot(e[0] - n[0], e[1] - n[1]) < ego_reach[row] + nb_reach[index]
+            near[near] = heading_difference(e[2][near], n[2][near]) >= min_angle_rad
             if not near.any():
                 continue
             index, row = index[near], row[near]

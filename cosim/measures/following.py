@@ -61,10 +61,13 @@ def car_following(ego: dict[str, np.ndarray], neighbour: dict[str, np.ndarray]) 
     dx, dy = nb_body[0] - ego_body[0], nb_body[1] - ego_body[1]
     ego_follows = (dx * (np.cos(ego_body[2]) + np.cos(nb_body[2]))
                    + dy * (np.sin(ego_body[2]) + np.sin(nb_body[2]))) >= 0.0
-    enter_e, leave_e = path_interval(*ego_body, *nb_body)
-    enter_n, leave_n = path_interval(*nb_body, *ego_body)
-    enter = np.where(ego_follows, enter_e, enter_n)
-    leave = np.where(ego_follows, leave_e, leave_n)
+    # one path interval per same-way pair, from its follower's outline
+    enter, leave = np.full(same_way.shape, np.inf), np.full(same_way.shape, -np.inf)
+    rows = np.flatnonzero(same_way)
+    follows = ego_follows[rows]
+    follower = [np.where(follows, e[rows], n[rows]) for e, n in zip(ego_body, nb_body)]
+    leader = [np.where(follows, n[rows], e[rows]) for e, n in zip(ego_body, nb_body)]
+    enter[rows], leave[rows] = path_interval(*follower, *leader)
     overlap = same_way & (enter < leave) & (leave > 0.0)
     gap = np.where(overlap, enter, np.nan)
     closing = np.where(ego_follows, ego_speed - nb_speed, nb_speed - ego_speed)

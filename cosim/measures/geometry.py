@@ -115,6 +115,17 @@ def overlap_and_time_to_touch(x_a: ArrayLike, y_a: ArrayLike, heading_a: ArrayLi
             _time_to_touch(projection, radius, rate, horizon_s).reshape(shape))
 
 
+def _slab(projection: np.ndarray, radius: np.ndarray, rate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The open interval of s with |projection + rate s| < radius (all s or none when rate is 0)."""
+    moving = rate != 0.0
+    safe = np.where(moving, rate, 1.0)
+    first, second = (-radius - projection) / safe, (radius - projection) / safe
+    inside = np.abs(projection) < radius
+    low = np.where(moving, np.minimum(first, second), np.where(inside, -np.inf, np.inf))
+    high = np.where(moving, np.maximum(first, second), np.where(inside, np.inf, -np.inf))
+    return low, high
+
+
 def path_interval(x_f: ArrayLike, y_f: ArrayLike, heading_f: ArrayLike, length_f: ArrayLike,
                   width_f: ArrayLike, x_l: ArrayLike, y_l: ArrayLike, heading_l: ArrayLike,
                   length_l: ArrayLike, width_l: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
@@ -126,12 +137,29 @@ def path_interval(x_f: ArrayLike, y_f: ArrayLike, heading_f: ArrayLike, length_f
     touches the leader's; it is negative (minus the distance it would have to back up) when they
     overlap now. No overlap anywhere on the line (the leader lies outside the strip the follower's
     outline sweeps): ``enter = +inf``, ``leave = -inf``. NaN where an input is NaN.
+
+    The module's four slabs with the follower moving at unit speed and the leader standing: the centre
+    offset's projections change at rate -1 (follower's long axis), 0 (its lateral axis), -cos delta and
+    +sin delta (the leader's long and lateral axes), delta = heading_l - heading_f.
     """
-    projection, radius, rate, shape = _encounter(x_f, y_f, heading_f, length_f, width_f, 1.0,
-                                                 x_l, y_l, heading_l, length_l, width_l, 0.0)
-    enter, leave = _overlap_interval(projection, radius, rate)
+    x_f, y_f, heading_f, length_f, width_f, x_l, y_l, heading_l, length_l, width_l = np.broadcast_arrays(
+        *(np.asarray(v, dtype=float) for v in (x_f, y_f, heading_f, length_f, width_f, x_l, y_l, heading_l,
+                                               length_l, width_l)))
+    cos_f, sin_f, cos_l, sin_l = np.cos(heading_f), np.sin(heading_f), np.cos(heading_l), np.sin(heading_l)
+    cos_delta = cos_f * cos_l + sin_f * sin_l
+    sin_delta = cos_f * sin_l - sin_f * cos_l
+    abs_cos, abs_sin = np.abs(cos_delta), np.abs(sin_delta)
+    dx, dy = x_l - x_f, y_l - y_f
+    half_lf, half_wf, half_ll, half_wl = 0.5 * length_f, 0.5 * width_f, 0.5 * length_l, 0.5 * width_l
+    low_1, high_1 = _slab(dx * cos_f + dy * sin_f, half_lf + half_ll * abs_cos + half_wl * abs_sin,
+                          np.full(dx.shape, -1.0))
+    low_2, high_2 = _slab(-dx * sin_f + dy * cos_f, half_wf + half_ll * abs_sin + half_wl * abs_cos,
+                          np.zeros(dx.shape))
+    low_3, high_3 = _slab(dx * cos_l + dy * sin_l, half_ll + half_lf * abs_cos + half_wf * abs_sin, -cos_delta)
+    low_4, high_4 = _slab(-dx * sin_l + dy * cos_l, half_wl + half_lf * abs_sin + half_wf * abs_cos, sin_delta)
+    enter = np.maximum(np.maximum(low_1, low_2), np.maximum(low_3, low_4))
+    leave = np.minimum(np.minimum(high_1, high_2), np.minimum(high_3, high_4))
     hit = enter < leave
-    invalid = np.isnan(projection).any(0) | np.isnan(radius).any(0)
-    enter = np.where(invalid, np.nan, np.where(hit, enter, np.inf))
-    leave = np.where(invalid, np.nan, np.where(hit, leave, -np.inf))
-    return enter.reshape(shape), leave.reshape(shape)
+    invalid = np.isnan(dx) | np.isnan(dy) | np.isnan(cos_delta) | np.isnan(half_lf + half_wf + half_ll + half_wl)
+    return (np.where(invalid, np.nan, np.where(hit, enter, np.inf)),
+            np.where(invalid, np.nan, np.where(hit, leave, -np.inf)))
