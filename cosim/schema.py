@@ -78,8 +78,12 @@ SAFETY_SUMMARY_COLUMNS: tuple[str, ...] = (
     "collisions",
     "hdv_emergency_brakes",
     "ego_teleports",
+)
+# Crossing and merging conflicts (docs/measures.md). Written to every run summary after the
+# RUN_SUMMARY_COLUMNS, not part of them, so that run tables written before they existed still load.
+CROSSING_SUMMARY_COLUMNS: tuple[str, ...] = (
     "min_ttc2d_crossing_s",  # minimum TTC_2D over pairs with headings 30 degrees or more apart [s]
-    "min_pet_s",           # minimum post-encroachment time of crossing / merging encounters [s]
+    "min_pet_s",             # minimum post-encroachment time of crossing / merging encounters [s]
 )
 COMFORT_SUMMARY_COLUMNS: tuple[str, ...] = (
     "max_lat_jerk_m_s3",

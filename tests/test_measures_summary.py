@@ -11,7 +11,7 @@ import pytest
 from cosim.errors import InputError
 from cosim.measures import summarise
 from cosim.measures.synthetic import ego_table, neighbour_table, synthetic_run
-from cosim.schema import COMFORT_SUMMARY_COLUMNS, SAFETY_SUMMARY_COLUMNS
+from cosim.schema import COMFORT_SUMMARY_COLUMNS, CROSSING_SUMMARY_COLUMNS, SAFETY_SUMMARY_COLUMNS
 
 DT = 0.1  # [s]
 TTC_SERIES = [math.inf, 3.0, 2.0, 1.0, 0.5, 1.5, 4.0, 0.0]  # wanted per-step minimum TTC [s]
@@ -40,7 +40,7 @@ def ttc_series_run() -> tuple[pd.DataFrame, pd.DataFrame]:
 def test_returns_exactly_the_schema_columns() -> None:
     ego, nb = ttc_series_run()
     result = summarise(ego, nb, step_length_s=DT, ego_id="ego")
-    assert tuple(result) == SAFETY_SUMMARY_COLUMNS + COMFORT_SUMMARY_COLUMNS
+    assert tuple(result) == SAFETY_SUMMARY_COLUMNS + COMFORT_SUMMARY_COLUMNS + CROSSING_SUMMARY_COLUMNS
 
 
 def test_exposure_gaps_and_drac_of_a_known_ttc_series() -> None:

@@ -1,7 +1,11 @@
 """Per-step and per-run safety, comfort and outcome measures: pure numpy/pandas, no SUMO import.
 
+Definitions and references: docs/measures.md.
+
 * :mod:`cosim.measures.pairwise`  per step and neighbour: overlap, gaps, TTC, TTC_2D, DRAC, footprints
-* :mod:`cosim.measures.geometry`  oriented-rectangle overlap and exact time to touch
+* :mod:`cosim.measures.following` car following between oriented outlines: follower, overlap, gap, TTC
+* :mod:`cosim.measures.geometry`  oriented-rectangle overlap, exact time to touch, gap along a path
+* :mod:`cosim.measures.encroachment` post-encroachment time of crossing and merging encounters
 * :mod:`cosim.measures.exposure`  TET / TIT / shares of the ego's per-step minimum TTC
 * :mod:`cosim.measures.comfort`   lateral jerk / acceleration, path curvature, manoeuvre time
 * :mod:`cosim.measures.events`    collisions by vehicle pair, HDV hard-braking episodes

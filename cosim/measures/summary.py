@@ -38,7 +38,7 @@ from cosim.measures.pairwise import EGO_INPUT_COLUMNS, NEIGHBOUR_INPUT_COLUMNS, 
 from cosim.measures.parameters import EXPOSURE_TAUS_S, TTC_SHARE_THRESHOLDS_S, MeasureParameters
 from cosim.measures.tables import (check_step_length, contiguous_segments, ego_row_of_neighbours,
                                    require_columns, sorted_ego_steps)
-from cosim.schema import COMFORT_SUMMARY_COLUMNS, SAFETY_SUMMARY_COLUMNS
+from cosim.schema import COMFORT_SUMMARY_COLUMNS, CROSSING_SUMMARY_COLUMNS, SAFETY_SUMMARY_COLUMNS
 
 EGO_MEASURE_COLUMNS: tuple[str, ...] = (
     "time_s",
@@ -106,7 +106,8 @@ def _min_pet(ego: pd.DataFrame, ego_step: np.ndarray, neighbours: pd.DataFrame, 
 def summarise(ego_steps: pd.DataFrame, neighbour_steps: pd.DataFrame, *, step_length_s: float,
               ego_id: str, sumo_collisions: Iterable[CollisionReport] = (), ego_teleports: int = 0,
               parameters: MeasureParameters = MeasureParameters()) -> dict[str, float | int]:
-    """Every column of ``SAFETY_SUMMARY_COLUMNS`` and ``COMFORT_SUMMARY_COLUMNS`` for one run.
+    """Every column of ``SAFETY_SUMMARY_COLUMNS``, ``COMFORT_SUMMARY_COLUMNS`` and
+    ``CROSSING_SUMMARY_COLUMNS`` for one run.
 
     ``ego_steps``/``neighbour_steps``: the run's tables (``cosim.schema``), any row order; times on the
     grid of ``step_length_s`` [s]. ``ego_id``: the ego's SUMO id (pairs our own footprint overlaps with
@@ -144,4 +145,5 @@ def summarise(ego_steps: pd.DataFrame, neighbour_steps: pd.DataFrame, *, step_le
     summary.update(comfort_summary(ego["route_d_m"].to_numpy(dtype=float), ego["x_m"].to_numpy(dtype=float),
                                    ego["y_m"].to_numpy(dtype=float), contiguous_segments(ego_step),
                                    step_length_s, parameters))
-    return {column: summary[column] for column in SAFETY_SUMMARY_COLUMNS + COMFORT_SUMMARY_COLUMNS}
+    return {column: summary[column]
+            for column in SAFETY_SUMMARY_COLUMNS + COMFORT_SUMMARY_COLUMNS + CROSSING_SUMMARY_COLUMNS}
