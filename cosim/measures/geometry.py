@@ -55,17 +55,26 @@ def _overlap(projection: np.ndarray, radius: np.ndarray) -> np.ndarray:
     return np.all(np.abs(projection) < radius, axis=0)
 
 
-def _time_to_touch(projection: np.ndarray, radius: np.ndarray, rate: np.ndarray,
-                   horizon_s: float) -> np.ndarray:
+def _overlap_interval(projection: np.ndarray, radius: np.ndarray,
+                      rate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(first, last): the open interval of the line parameter during which all four slabs hold.
+
+    Empty (``first >= last``) when the line never enters the overlap region. A slab that is never
+    crossed (zero rate) holds for all parameters (inside now) or for none.
+    """
     moving = rate != 0.0
     safe_rate = np.where(moving, rate, 1.0)
     t_low = (-radius - projection) / safe_rate
     t_high = (radius - projection) / safe_rate
-    # a slab that is never crossed holds for all t (inside now) or for none
     inside = np.abs(projection) < radius
     enter = np.where(moving, np.minimum(t_low, t_high), np.where(inside, -np.inf, np.inf))
     leave = np.where(moving, np.maximum(t_low, t_high), np.where(inside, np.inf, -np.inf))
-    first, last = enter.max(axis=0), leave.min(axis=0)
+    return enter.max(axis=0), leave.min(axis=0)
+
+
+def _time_to_touch(projection: np.ndarray, radius: np.ndarray, rate: np.ndarray,
+                   horizon_s: float) -> np.ndarray:
+    first, last = _overlap_interval(projection, radius, rate)
     touches = (first < last) & (last > 0.0) & (first <= horizon_s)
     ttc = np.where(touches, np.maximum(first, 0.0), np.inf)
     invalid = np.isnan(projection).any(0) | np.isnan(rate).any(0) | np.isnan(radius).any(0)
@@ -104,3 +113,53 @@ def overlap_and_time_to_touch(x_a: ArrayLike, y_a: ArrayLike, heading_a: ArrayLi
                                                  x_b, y_b, heading_b, length_b, width_b, speed_b)
     return (_overlap(projection, radius).reshape(shape),
             _time_to_touch(projection, radius, rate, horizon_s).reshape(shape))
+
+
+def _slab(projection: np.ndarray, radius: np.ndarray, rate: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The open interval of s with |projection + rate s| < radius (all s or none when rate is 0)."""
+    moving = rate != 0.0
+    safe = np.where(moving, rate, 1.0)
+    first, second = (-radius - projection) / safe, (radius - projection) / safe
+    inside = np.abs(projection) < radius
+    low = np.where(moving, np.minimum(first, second), np.where(inside, -np.inf, np.inf))
+    high = np.where(moving, np.maximum(first, second), np.where(inside, np.inf, -np.inf))
+    return low, high
+
+
+def path_interval(x_f: ArrayLike, y_f: ArrayLike, heading_f: ArrayLike, length_f: ArrayLike,
+                  width_f: ArrayLike, x_l: ArrayLike, y_l: ArrayLike, heading_l: ArrayLike,
+                  length_l: ArrayLike, width_l: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """Where along its path the follower's outline overlaps the (standing) leader's: (enter, leave) [m].
+
+    The follower ``f`` is moved along the straight line of its heading by a signed distance ``s`` [m]
+    (positive = forwards); its outline overlaps the leader's ``l`` exactly for ``enter < s < leave``.
+    So ``enter`` is the gap: the distance the follower can move along its path before its outline
+    touches the leader's; it is negative (minus the distance it would have to back up) when they
+    overlap now. No overlap anywhere on the line (the leader lies outside the strip the follower's
+    outline sweeps): ``enter = +inf``, ``leave = -inf``. NaN where an input is NaN.
+
+    The module's four slabs with the follower moving at unit speed and the leader standing: the centre
+    offset's projections change at rate -1 (follower's long axis), 0 (its lateral axis), -cos delta and
+    +sin delta (the leader's long and lateral axes), delta = heading_l - heading_f.
+    """
+    x_f, y_f, heading_f, length_f, width_f, x_l, y_l, heading_l, length_l, width_l = np.broadcast_arrays(
+        *(np.asarray(v, dtype=float) for v in (x_f, y_f, heading_f, length_f, width_f, x_l, y_l, heading_l,
+                                               length_l, width_l)))
+    cos_f, sin_f, cos_l, sin_l = np.cos(heading_f), np.sin(heading_f), np.cos(heading_l), np.sin(heading_l)
+    cos_delta = cos_f * cos_l + sin_f * sin_l
+    sin_delta = cos_f * sin_l - sin_f * cos_l
+    abs_cos, abs_sin = np.abs(cos_delta), np.abs(sin_delta)
+    dx, dy = x_l - x_f, y_l - y_f
+    half_lf, half_wf, half_ll, half_wl = 0.5 * length_f, 0.5 * width_f, 0.5 * length_l, 0.5 * width_l
+    low_1, high_1 = _slab(dx * cos_f + dy * sin_f, half_lf + half_ll * abs_cos + half_wl * abs_sin,
+                          np.full(dx.shape, -1.0))
+    low_2, high_2 = _slab(-dx * sin_f + dy * cos_f, half_wf + half_ll * abs_sin + half_wl * abs_cos,
+                          np.zeros(dx.shape))
+    low_3, high_3 = _slab(dx * cos_l + dy * sin_l, half_ll + half_lf * abs_cos + half_wf * abs_sin, -cos_delta)
+    low_4, high_4 = _slab(-dx * sin_l + dy * cos_l, half_wl + half_lf * abs_sin + half_wf * abs_cos, sin_delta)
+    enter = np.maximum(np.maximum(low_1, low_2), np.maximum(low_3, low_4))
+    leave = np.minimum(np.minimum(high_1, high_2), np.minimum(high_3, high_4))
+    hit = enter < leave
+    invalid = np.isnan(dx) | np.isnan(dy) | np.isnan(cos_delta) | np.isnan(half_lf + half_wf + half_ll + half_wl)
+    return (np.where(invalid, np.nan, np.where(hit, enter, np.inf)),
+            np.where(invalid, np.nan, np.where(hit, leave, -np.inf)))
