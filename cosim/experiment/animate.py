@@ -36,6 +36,7 @@ that does not divide 100 plays slightly off); ``.mp4`` with ffmpeg, only where m
 
 from __future__ import annotations
 
+import json
 import math
 import numbers
 import os
@@ -316,10 +317,32 @@ def _draw_strip(figure: Figure, ego: pd.DataFrame, neighbours: pd.DataFrame, eve
     return ttc_axes.axvline(window[0], color="black", lw=1.0)
 
 
-def _draw_network(axes, events: RunEvents) -> None:
+def run_network_file(run_dir: str | Path, events: RunEvents) -> Path:
+    """The ``.net.xml`` of a run: through the scenario file recorded in the run's ``resolved.json`` (so an
+    edited scenario changes the drawing), else the network recorded there, else the scenario name (runs
+    written before ``resolved.json`` existed). InputError names the run folder when none of them loads."""
+    resolved = Path(run_dir) / "resolved.json"
+    record: dict = {}
+    if resolved.is_file():
+        try:
+            record = json.loads(resolved.read_text(encoding="utf-8"))
+        except ValueError:
+            record = {}
+    for candidate in (record.get("scenario_file"), record.get("scenario"), events.scenario):
+        if not candidate:
+            continue
+        try:
+            return net_file(load_scenario(candidate).network)
+        except InputError:
+            continue
+    if record.get("network"):
+        return net_file(record["network"])
+    raise InputError(f"cannot find the network of scenario {events.scenario!r} (no loadable scenario file in "
+                     "resolved.json)", source=str(run_dir))
 
 
-    polygons, solid, dashed = network_geometry(net_file(load_scenario(events.scenario).network))
+def _draw_network(axes, net_path: Path) -> None:
+    polygons, solid, dashed = network_geometry(net_path)
     axes.add_collection(PolyCollection(polygons, facecolors=ROAD_COLOUR, edgecolors="none", zorder=1))
     axes.add_collection(LineCollection(solid, colors=MARKING_COLOUR, linewidths=1.0, zorder=2))
     axes.add_collection(LineCollection(dashed, colors=MARKING_COLOUR, linewidths=0.8, linestyles=(0, (6, 6)),
@@ -348,7 +371,7 @@ def render(run_dir: str | Path, output: str | Path, *, fps: int = 10, every: int
     axes.set_aspect("auto")
     axes.set_xticks([])
     axes.set_yticks([])
-    _draw_network(axes, events)
+    _draw_network(axes, run_network_file(run_dir, events))
     neighbour_patches = axes.add_collection(PolyCollection([], facecolors=NEIGHBOUR_COLOUR, edgecolors="#1f2f4f",
                                                            linewidths=0.5, zorder=5))
     executed, = axes.plot([], [], color=EXECUTED_COLOUR, lw=1.5, zorder=3)
