@@ -4,9 +4,10 @@ Demand model (exact counts, random times). For an entry edge with ``lanes`` lane
 ``round(density_veh_h_lane * lanes * duration_s / 3600)``, exactly, not a Poisson draw; their departure
 times are independent uniform draws on ``[begin_s, begin_s + duration_s)`` (the arrival times of a Poisson
 process conditioned on its count). On a network with an on-ramp (an entry edge with the parameter
-``cosim.role = "ramp"``) the total ``round(density * mainline entry lanes * duration / 3600)`` is kept and a
+``cosim.role = "ramp"``, or inferred as one, ``cosim.sumo.netbuild.entry_role``) the total ``round(density * mainline entry lanes * duration / 3600)`` is kept and a
 share ``ramp_share`` of it enters from the ramp(s), so the section downstream of the merge carries
-``density`` per lane. Each vehicle's route is drawn among the routes of its entry (uniformly unless
+``density`` per lane. With a per-entry table ``entry_veh_h`` (entry edge -> veh/h, every entry listed) the
+count of an entry is ``round(entry_veh_h[entry] * duration_s / 3600)`` and the density is not used. Each vehicle's route is drawn among the routes of its entry (uniformly unless
 ``exit_weights`` are given); its driver class is allocated exactly from ``class_mix`` (largest remainder)
 and shuffled. Times, routes and classes come from three independent random streams of ``seed``, so changing
 the class mix does not move any departure time. Same spec -> byte-identical route file.
@@ -51,7 +52,8 @@ class DemandSpec:
     ``duration_s`` [s] of the demand period starting at ``begin_s`` [s]. ``ramp_share`` [-]: share of the
     total entering from on-ramps (default 0.2 where the network has one; an error where it has none).
     ``class_mix``: vType id -> share (normalised). ``exit_weights``: exit edge -> weight of routes ending
-    there (default: all routes of an entry equally likely).
+    there (default: all routes of an entry equally likely). ``entry_veh_h``: entry edge -> flow [veh/h]
+    replacing the density (every entry of the network listed, checked by :func:`entry_counts`).
     """
 
     network: str
@@ -62,6 +64,7 @@ class DemandSpec:
     class_mix: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_CLASS_MIX))
     exit_weights: dict[str, float] = field(default_factory=dict)
     begin_s: float = 0.0
+    entry_veh_h: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not (self.density_veh_h_lane >= 0.0 and math.isfinite(self.density_veh_h_lane)):
@@ -83,6 +86,11 @@ class DemandSpec:
             raise InputError("expected shares >= 0 with a positive sum", field="class_mix")
         if any(weight < 0.0 for weight in self.exit_weights.values()):
             raise InputError("expected weights >= 0", field="exit_weights")
+        for edge_id, flow in self.entry_veh_h.items():
+            if not (math.isfinite(flow) and flow >= 0.0):
+                raise InputError(f"expected a flow >= 0 veh/h, got {flow!r}", field=f"entry_veh_h.{edge_id}")
+        if self.entry_veh_h and self.ramp_share is not None:
+            raise InputError("give either ramp_share or a per-entry table entry_veh_h, not both", field="ramp_share")
 
 
 @dataclass(frozen=True)
@@ -100,8 +108,20 @@ class Demand:
 
 
 def entry_counts(info: NetworkInfo, spec: DemandSpec) -> dict[str, int]:
-    """Demanded vehicles per entry edge (exact, see the module docstring)."""
+    """Demanded vehicles per entry edge (exact, see the module docstring). InputError (field
+    ``entry_veh_h.<edge>``) for a table that names an edge that is not an entry, or leaves one out."""
     hours = spec.duration_s / 3600.0
+    if spec.entry_veh_h:
+        known = [entry.edge_id for entry in info.entries]
+        for edge_id in spec.entry_veh_h:
+            if edge_id not in known:
+                raise InputError(f"{edge_id!r} is not an entry edge of {info.name} (entries: {', '.join(known)})",
+                                 field=f"entry_veh_h.{edge_id}")
+        missing = [edge_id for edge_id in known if edge_id not in spec.entry_veh_h]
+        if missing:
+            raise InputError(f"expected a flow [veh/h] for every entry edge; missing {', '.join(missing)}",
+                             field=f"entry_veh_h.{missing[0]}")
+        return {edge_id: round(spec.entry_veh_h[edge_id] * hours) for edge_id in known}
     ramps = [entry for entry in info.entries if entry.is_ramp]
     mainline = [entry for entry in info.entries if not entry.is_ramp]
     if spec.ramp_share is not None and not ramps:

@@ -7,7 +7,11 @@ where lane connections are given explicitly) and the ``<name>.net.xml`` netconve
 
 Network facts other modules need (entry edges, exit edges, the routes between them, which entry is an
 on-ramp) are read from the ``.net.xml`` by :func:`read_network`, so a network drawn in netedit works too.
-An entry edge is marked as an on-ramp by the edge parameter ``cosim.role = "ramp"``.
+An entry edge is marked as an on-ramp by the edge parameter ``cosim.role = "ramp"`` (``"mainline"``: not a
+ramp). Without the parameter the role is inferred (:func:`infer_entry_role`): an entry is a ramp when it
+joins a road that another, larger entry also feeds, either through a lane that ends (an acceleration
+lane) or, with fewer car lanes than that entry, no faster speed limit and no other way to go (a zipper).
+An edge with neither predecessor nor successor (isolated) is neither an entry nor an exit.
 """
 
 from __future__ import annotations
@@ -47,6 +51,10 @@ DETECTOR_OUTPUT = "e1.out.xml"  # E1 output file, relative to the folder of the 
 
 _HEADER_COMMENT = re.compile(r"<!--.*?-->\s*", re.DOTALL)
 RAMP_ROLE = "ramp"
+MAINLINE_ROLE = "mainline"
+ROLE_PARAM = "cosim.role"
+CAR_CLASS = "passenger"
+_FOLLOW_EDGES = 3  # edges followed downstream of an entry when looking for the lane it feeds to end
 
 
 def find_sumo_binary(name: str) -> Path:
@@ -147,11 +155,13 @@ def canonical_xml(path: str | Path) -> tuple:
 
 @dataclass(frozen=True)
 class Entry:
-    """An edge where traffic enters the network. ``lanes``: number of lanes; ``is_ramp``: an on-ramp."""
+    """An edge where traffic enters the network. ``lanes``: number of car lanes; ``is_ramp``: an on-ramp;
+    ``reason``: why (``cosim.role`` set in the network, or the inference of :func:`infer_entry_role`)."""
 
     edge_id: str
     lanes: int
     is_ramp: bool
+    reason: str = ""
 
 
 @dataclass(frozen=True)
@@ -189,33 +199,189 @@ class NetworkInfo:
         return tuple(route for route in self.routes if route.entry == entry_edge)
 
 
+def _car_lanes(edge) -> list:
+    """Lanes of ``edge`` passenger cars may use (sidewalks and bike lanes carry no car demand or loop)."""
+    return [lane for lane in edge.getLanes() if lane.allows(CAR_CLASS)]
+
+
+def _ending_lane_downstream(edge) -> str | None:
+    """The first lane fed by ``edge`` that ends (no outgoing connection on an edge that has successors),
+    following each car lane's connections up to ``_FOLLOW_EDGES`` edges downstream; None if none ends."""
+    frontier = [lane for lane in _car_lanes(edge)]
+    for _ in range(_FOLLOW_EDGES):
+        onward = []
+        for lane in frontier:
+            onward += [c.getToLane() for c in lane.getOutgoing() if c.getToLane().allows(CAR_CLASS)]
+        for lane in onward:
+            if not lane.getOutgoing() and lane.getEdge().getOutgoing():
+                return lane.getID()
+        frontier = onward
+    return None
+
+
+def infer_entry_role(edge, entry_edges: list) -> tuple[bool, str]:
+    """(is an on-ramp, reason) of an entry edge without the ``cosim.role`` parameter (module docstring).
+
+    A ramp joins an edge ``J`` (its only successor) that another entry with more car lanes also reaches
+    (directly, or as the only successor of that entry's successor chain), and either the lane it feeds
+    ends downstream (an acceleration lane) or it has fewer car lanes and a speed limit [m/s] no higher."""
+    successors = list(edge.getOutgoing())
+    if len(successors) != 1:
+        return False, "mainline: traffic from it can turn several ways" if successors else "mainline"
+    joined = successors[0]
+    lanes, speed = len(_car_lanes(edge)), edge.getSpeed()
+    larger = []
+    for other in entry_edges:
+        if other is edge or len(_car_lanes(other)) <= lanes:
+            continue
+        chain, current = [], other
+        for _ in range(_FOLLOW_EDGES):
+            chain.append(current)
+            if current is joined or len(current.getOutgoing()) != 1:
+                break
+            current = list(current.getOutgoing())[0]
+        if joined in chain or joined in other.getOutgoing():
+            larger.append(other)
+    if not larger:
+        return False, f"mainline: no larger entry joins {joined.getID()}"
+    widest = max(larger, key=lambda e: (len(_car_lanes(e)), e.getSpeed()))
+    ending = _ending_lane_downstream(edge)
+    if ending is not None:
+        return True, (f"on-ramp (inferred): joins {joined.getID()} with {widest.getID()} "
+                      f"({len(_car_lanes(widest))} lanes) through lane {ending}, which ends")
+    if speed <= widest.getSpeed() + 1e-6:
+        return True, (f"on-ramp (inferred): {lanes} lane(s) at {speed:.2f} m/s joins {joined.getID()} with "
+                      f"{widest.getID()} ({len(_car_lanes(widest))} lanes, {widest.getSpeed():.2f} m/s)")
+    return False, f"mainline: faster than {widest.getID()}"
+
+
+def entry_role(edge, entry_edges: list) -> tuple[bool, str]:
+    """(is an on-ramp, reason): the edge parameter ``cosim.role`` when set, else :func:`infer_entry_role`."""
+    role = edge.getParam(ROLE_PARAM)
+    if role == RAMP_ROLE:
+        return True, f"on-ramp ({ROLE_PARAM} = {RAMP_ROLE})"
+    if role == MAINLINE_ROLE:
+        return False, f"mainline ({ROLE_PARAM} = {MAINLINE_ROLE})"
+    return infer_entry_role(edge, entry_edges)
+
+
+def entry_and_exit_edges(net) -> tuple[list, list]:
+    """(entry edges: no predecessor, exit edges: no successor) among the edges cars may use, sorted by id;
+    an isolated edge (neither) is left out of both unless the network has nothing else."""
+    edges = sorted((edge for edge in net.getEdges() if edge.allows(CAR_CLASS)), key=lambda edge: edge.getID())
+    connected = [edge for edge in edges if edge.getIncoming() or edge.getOutgoing()] or edges
+    return ([edge for edge in connected if not edge.getIncoming()],
+            [edge for edge in connected if not edge.getOutgoing()])
+
+
 def read_network(name_or_path: str | Path) -> NetworkInfo:
     """Entries (edges without predecessor), exits (edges without successor) and routes of a network.
 
-    Only edges and lanes that passenger cars may use count (an entry's ``lanes`` are its car lanes). Routes: the fastest path from each entry to each reachable
-    exit, id ``<entry>_to_<exit>``. Raises InputError when the network has no entry with a route to an exit.
+    Only edges and lanes that passenger cars may use count (an entry's ``lanes`` are its car lanes);
+    isolated edges are left out (:func:`entry_and_exit_edges`); entry roles by :func:`entry_role`. Routes:
+    the fastest path from each entry to each reachable exit, id ``<entry>_to_<exit>``. Raises InputError
+    when the network has no entry with a route to an exit.
     """
     path = net_file(name_or_path)
     net = sumolib.net.readNet(str(path), withInternal=False)
-    edges = sorted((edge for edge in net.getEdges() if edge.allows("passenger")), key=lambda edge: edge.getID())
-    entry_edges = [edge for edge in edges if not edge.getIncoming()]
-    exit_edges = [edge for edge in edges if not edge.getOutgoing()]
+    entry_edges, exit_edges = entry_and_exit_edges(net)
     routes = []
     for start in entry_edges:
         for end in exit_edges:
-            found, _ = net.getShortestPath(start, end, vClass="passenger")
+            found, _ = net.getShortestPath(start, end, vClass=CAR_CLASS)
             if found:
                 routes.append(Route(f"{start.getID()}_to_{end.getID()}", tuple(edge.getID() for edge in found)))
     if not routes:
         raise InputError("expected at least one route from an entry edge to an exit edge", source=str(path))
-    def car_lanes(edge):  # sidewalks and bike lanes (netedit often adds them) carry no car demand or loop
-        return [lane for lane in edge.getLanes() if lane.allows("passenger")]
-
-    entries = tuple(Entry(edge.getID(), len(car_lanes(edge)), edge.getParam("cosim.role") == RAMP_ROLE)
-                    for edge in entry_edges if any(route.entry == edge.getID() for route in routes))
-    exit_lanes = tuple((lane.getID(), lane.getLength()) for edge in exit_edges for lane in car_lanes(edge))
+    routed = [edge for edge in entry_edges if any(route.entry == edge.getID() for route in routes)]
+    entries = tuple(Entry(edge.getID(), len(_car_lanes(edge)), *entry_role(edge, routed)) for edge in routed)
+    exit_lanes = tuple((lane.getID(), lane.getLength()) for edge in exit_edges for lane in _car_lanes(edge))
     name = path.name[: -len(".net.xml")]
     return NetworkInfo(name, path, entries, tuple(edge.getID() for edge in exit_edges), exit_lanes, tuple(routes))
+
+
+# --- traffic signals on a route -----------------------------------------------------------------------------
+
+GREEN_STATES = "Gg"  # link states of a phase that let traffic go (priority or yielding green)
+
+
+@dataclass(frozen=True)
+class SignalOnRoute:
+    """A traffic light the route passes: ``tls_id``, its active ``program_id`` and ``kind`` (static,
+    actuated, ...), where (``from_edge`` -> ``to_edge``, the route's movement, link indices ``links``),
+    ``cycle_s`` [s] (sum of the phase durations), ``green_s`` [s] per cycle during which at least one of
+    the movement's links is green, ``worst_wait_s`` [s] the longest cyclic stretch of phases with none of
+    them green (actuated phases counted at ``maxDur`` when given). ``green_s == 0``: it never turns green."""
+
+    tls_id: str
+    program_id: str
+    kind: str
+    from_edge: str
+    to_edge: str
+    links: tuple[int, ...]
+    cycle_s: float
+    green_s: float
+    worst_wait_s: float
+
+    @property
+    def never_green(self) -> bool:
+        return self.green_s <= 0.0
+
+    def describe(self) -> str:
+        """One line: ``signal J1 (program 0, static, cycle 90 s) at E0 -> E1: green 40 s per cycle, worst wait 50 s``."""
+        head = (f"signal {self.tls_id} (program {self.program_id}, {self.kind}, cycle {self.cycle_s:g} s) at "
+                f"{self.from_edge} -> {self.to_edge}")
+        if self.never_green:
+            return f"{head}: never green for this movement (links {' '.join(map(str, self.links))})"
+        return f"{head}: green {self.green_s:g} s per cycle, worst wait {self.worst_wait_s:g} s"
+
+
+def _phase_duration_s(phase: ET.Element) -> float:
+    duration = float(phase.get("duration", "0"))
+    return max(duration, float(phase.get("maxDur", duration)))
+
+
+def active_programs(files: tuple[Path, ...]) -> dict[str, ET.Element]:
+    """tls id -> the ``tlLogic`` element SUMO runs: the last one defined for that id across ``files`` (the
+    network first, then additional files in their order, as SUMO loads them)."""
+    programs: dict[str, ET.Element] = {}
+    for file in files:
+        for logic in ET.parse(file).getroot().iter("tlLogic"):
+            programs[logic.get("id", "")] = logic
+    return programs
+
+
+def signals_on_route(net_path: str | Path, route: tuple[str, ...],
+                     additional_files: tuple[Path, ...] = ()) -> list[SignalOnRoute]:
+    """Every signalised movement of ``route`` (edge ids) in order, with its active program's timing
+    (:class:`SignalOnRoute`); ``additional_files`` may redefine programs (a ``.sumocfg``'s)."""
+    path = net_file(net_path)
+    net = sumolib.net.readNet(str(path), withInternal=False)
+    programs = active_programs((path, *(f for f in additional_files if Path(f).is_file())))
+    found = []
+    for before, after in zip(route, route[1:]):
+        if not (net.hasEdge(before) and net.hasEdge(after)):
+            continue
+        by_tls: dict[str, set[int]] = {}
+        for connection in net.getEdge(before).getConnections(net.getEdge(after)):
+            if connection.getTLSID():
+                by_tls.setdefault(connection.getTLSID(), set()).add(connection.getTLLinkIndex())
+        for tls_id, links in sorted(by_tls.items()):
+            logic = programs.get(tls_id)
+            if logic is None:
+                continue
+            phases = [(_phase_duration_s(phase), any(0 <= i < len(phase.get("state", "")) and
+                                                      phase.get("state", "")[i] in GREEN_STATES for i in links))
+                      for phase in logic.iter("phase")]
+            cycle = sum(duration for duration, _ in phases)
+            green = sum(duration for duration, go in phases if go)
+            worst, stretch = 0.0, 0.0
+            for duration, go in phases * 2:  # twice round: a red stretch may wrap over the cycle's end
+                stretch = 0.0 if go else stretch + duration
+                worst = max(worst, stretch)
+            found.append(SignalOnRoute(tls_id, logic.get("programID", ""), logic.get("type", "static"), before,
+                                       after, tuple(sorted(links)), cycle, green, min(worst, cycle)))
+    return found
 
 
 @dataclass(frozen=True)
