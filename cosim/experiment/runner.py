@@ -44,12 +44,12 @@ from cosim.measures import ego_step_measures, outcome
 from cosim.names import SUMO_PLANNER
 from cosim.planning import PLANNERS
 from cosim.schema import EGO_STEP_COLUMNS, NEIGHBOUR_STEP_COLUMNS
-from cosim.sumo.demand import (VTYPES_FILE, VTYPES_FILE_NAME, DemandSpec, RunInputs, SpeedScheduler,
+from cosim.sumo.demand import (VTYPES_FILE, VTYPES_FILE_NAME, RunInputs, SpeedScheduler,
                                run_without_ego, write_run_inputs)
 from cosim.sumo.kernel import RunOptions
 from cosim.sumo.libsumo_kernel import LibsumoKernel
 from cosim.sumo.netbuild import read_detector_counts, write_detectors
-from cosim.sumo.sumocfg import REPLAY_FILE, count_demand, write_replay_config
+from cosim.sumo.sumocfg import REPLAY_FILE, count_demand, redirect_outputs, write_replay_config
 
 TRAFFIC_SAMPLE_S = 1.0  # [s] sampling interval of the network mean speed
 
@@ -232,15 +232,15 @@ class _Run:
         events.mission_accomplished_s = self.mission.accomplished_at_s if events.mission_success else math.nan
 
     def _generated_inputs(self, folder: Path) -> RunInputs:
-        events, demand = self.events, self.scenario.settings.demand
-        inputs = write_run_inputs(DemandSpec(self.scenario.network, events.density_veh_h_lane, events.duration_s,
-                                             self.spec.seed, ramp_share=demand.ramp_share,
-                                             class_mix=demand.class_mix), folder)
+        events = self.events
+        inputs = write_run_inputs(self.scenario.demand_spec(events.density_veh_h_lane, events.duration_s,
+                                                            self.spec.seed), folder)
         events.demanded = inputs.demand.demanded
         return inputs
 
     def _sumocfg_inputs(self) -> tuple[RunInputs, list[str]]:
-        """The configuration's own routes and additionals, plus our vTypes (ego) and exit detectors."""
+        """The configuration's own routes and additionals (copied with their outputs redirected into the run
+        folder, ``cosim.sumo.sumocfg.redirect_outputs``), plus our vTypes (ego) and exit detectors."""
         config = self.scenario.sumo_config
         assert config is not None
         folder = self.out_dir / "sumo"
@@ -251,9 +251,9 @@ class _Run:
         counted = count_demand(config.route_files, self.events.duration_s)
         scale = self.scenario.settings.demand.scale
         self.events.demanded = -1 if counted is None else round(counted * scale)
-        inputs = RunInputs(folder, config.net_file, config.route_files,
-                           (vtypes, *config.additional_files, detectors), None)
-        return inputs, (["--scale", repr(scale)] if scale != 1.0 else [])
+        additional, outputs = redirect_outputs(config, folder)  # the configuration's outputs land in folder
+        inputs = RunInputs(folder, config.net_file, config.route_files, (vtypes, *additional, detectors), None)
+        return inputs, outputs + (["--scale", repr(scale)] if scale != 1.0 else [])
 
     def no_ego_throughput(self) -> float:
         """Throughput [veh/h] of the same demand and seed without the ego, from the E1 output of a no-ego

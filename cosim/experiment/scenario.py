@@ -11,9 +11,13 @@ is a ``.net.xml``, a ``.sumocfg`` (its routes become the HDV demand, see ``[dema
   sublane settings;
 * ``[demand]``: ``source`` = ``generated`` (by density: ramp share and driver-class mix,
   ``cosim.sumo.demand.DemandSpec``) or ``sumocfg`` (the configuration's own routes, times ``scale``);
+  ``[demand.entry_veh_h]``: entry edge -> flow [veh/h] at the scenario's ``run.density_veh_h_lane``
+  (every entry listed); a run at another density scales every flow by density / that density;
 * ``[ego]``: route (edge ids), departure time/lane/position/speed, SUMO vType;
 * ``[mission]``: ``kind`` = ``merge`` (``edge``), ``lane`` (``edge``, ``lane``), ``overtake`` (``leader``,
-  ``trigger_gap_m``, ``return_gap_m``) or ``cross`` (``exit_edge``); see :mod:`cosim.control.mission`;
+  ``trigger_gap_m``, ``return_gap_m``), ``cross`` (``exit_edge``), see :mod:`cosim.control.mission`, or
+  ``lanes`` (``[mission.lanes]``: route edge -> lane indices to drive it in, in route order), see
+  :mod:`cosim.control.lane_sequence`;
 * ``[[vehicles]]``: scripted vehicles inserted with the ego (e.g. the slow leader to overtake);
 * ``[controller]``: :class:`cosim.control.ControllerParameters` overrides, including ``[controller.planner]``
   (:class:`cosim.planning.PlannerParameters`) and ``[controller.longitudinal]``.
@@ -28,10 +32,11 @@ from typing import Literal
 
 from cosim.config import load_dataclass, read_toml
 from cosim.control import ControllerParameters, CrossMission, LaneMission, MergeMission, Mission, OvertakeMission
+from cosim.control.lane_sequence import LaneSequenceMission
 from cosim.data import SCENARIOS_DIR
 from cosim.errors import InputError
 from cosim.sumo.constants import LATERAL_RESOLUTION_M, STEP_LENGTH_S
-from cosim.sumo.demand import DEFAULT_CLASS_MIX
+from cosim.sumo.demand import DEFAULT_CLASS_MIX, DemandSpec
 from cosim.sumo.netbuild import BUNDLED_NETWORKS, net_file
 from cosim.sumo.sumocfg import SumoConfig, parse_xml, read_sumocfg
 
@@ -73,10 +78,17 @@ class DemandSettings:
     ramp_share: float | None = None        # [-] share of the demand entering from on-ramps (None: default)
     class_mix: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_CLASS_MIX))
     scale: float = 1.0                     # [-] "sumocfg" demand: SUMO's --scale of the configuration's routes
+    entry_veh_h: dict[str, float] = field(default_factory=dict)  # [veh/h] per entry edge at run.density
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.scale) and self.scale > 0):
             raise InputError(f"expected a positive scale, got {self.scale}", field="demand.scale")
+        for edge_id, flow in self.entry_veh_h.items():
+            if not flow >= 0.0:
+                raise InputError(f"expected a flow >= 0 veh/h, got {flow!r}", field=f"demand.entry_veh_h.{edge_id}")
+        if self.entry_veh_h and self.ramp_share is not None:
+            raise InputError("give either ramp_share or a per-entry table entry_veh_h, not both",
+                             field="demand.ramp_share")
 
 
 @dataclass(frozen=True)
@@ -101,13 +113,14 @@ class VehicleSettings:
 
 @dataclass(frozen=True)
 class MissionSettings:
-    kind: Literal["merge", "lane", "overtake", "cross"]
+    kind: Literal["merge", "lane", "overtake", "cross", "lanes"]
     edge: str | None = None                # merge, lane
     lane: int = 0                          # lane
     leader: str = ""                       # overtake
     trigger_gap_m: float = 60.0            # [m] overtake
     return_gap_m: float = 15.0             # [m] overtake
     exit_edge: str = ""                    # cross
+    lanes: dict[str, tuple[int, ...]] = field(default_factory=dict)  # lanes: edge id -> lane indices
 
     def build(self, ego_id: str) -> Mission:
         """A fresh mission object (missions keep per-run state)."""
@@ -115,13 +128,16 @@ class MissionSettings:
             return MergeMission(ego_id, edge_id=self.edge or "")
         if self.kind == "lane":
             return LaneMission(ego_id, target_lane_index=self.lane, edge_id=self.edge)
+        if self.kind == "lanes":
+            return LaneSequenceMission(ego_id, lanes=tuple(self.lanes.items()))
         if self.kind == "overtake":
             return OvertakeMission(ego_id, leader_id=self.leader, trigger_gap_m=self.trigger_gap_m,
                                    return_gap_m=self.return_gap_m)
         return CrossMission(ego_id, exit_edge_id=self.exit_edge)
 
     def __post_init__(self) -> None:
-        needed = {"merge": ("edge",), "lane": (), "overtake": ("leader",), "cross": ("exit_edge",)}
+        needed = {"merge": ("edge",), "lane": (), "overtake": ("leader",), "cross": ("exit_edge",),
+                  "lanes": ("lanes",)}
         for name in needed[self.kind]:
             if not getattr(self, name):
                 raise InputError(f"mission kind {self.kind!r} needs {name!r}", field=f"mission.{name}")
@@ -160,6 +176,16 @@ class Scenario:
     @property
     def vehicles(self) -> tuple[VehicleSettings, ...]:
         return (self.settings.ego, *self.settings.vehicles)
+
+    def demand_spec(self, density_veh_h_lane: float, duration_s: float, seed: int) -> DemandSpec:
+        """The generated HDV demand of a run at ``density_veh_h_lane`` [veh/h/lane] over ``duration_s`` [s]:
+        the ``[demand]`` table's ramp share and class mix, and its per-entry flows [veh/h] scaled by the
+        density over the scenario's ``run.density_veh_h_lane`` (unscaled when that is 0)."""
+        demand, reference = self.settings.demand, self.settings.run.density_veh_h_lane
+        factor = density_veh_h_lane / reference if reference > 0 else 1.0
+        return DemandSpec(str(self.network), density_veh_h_lane, duration_s, seed, ramp_share=demand.ramp_share,
+                          class_mix=demand.class_mix,
+                          entry_veh_h={edge: flow * factor for edge, flow in demand.entry_veh_h.items()})
 
 
 def scenario_path(name_or_path: str | Path) -> Path:
@@ -248,8 +274,35 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
         raise InputError(f"leader {settings.mission.leader!r} is not a scripted vehicle of the scenario",
                          source=str(path), field="mission.leader")
     check_routes(network, settings, source=str(path))
-    return Scenario(settings.name or path.stem, path, network, settings, sumo_config)
+    if settings.mission.kind == "lanes":
+        route = list(settings.ego.route)
+        positions = []
+        for edge_id in settings.mission.lanes:
+            if edge_id not in route:
+                raise InputError(f"edge {edge_id!r} is not on the ego's route {route}", source=str(path),
+                                 field=f"mission.lanes.{edge_id}")
+            positions.append(route.index(edge_id))
+        if positions != sorted(positions):
+            raise InputError(f"expected the edges in route order {route}, got {list(settings.mission.lanes)}",
+                             source=str(path), field="mission.lanes")
+    scenario = Scenario(settings.name or path.stem, path, network, settings, sumo_config)
+    if settings.demand.entry_veh_h:
+        check_entry_table(scenario)
+    return scenario
+
+
+def check_entry_table(scenario: Scenario) -> dict[str, int]:
+    """Vehicles per hour and entry of the scenario's ``[demand.entry_veh_h]`` at its own density; InputError
+    naming the file and ``demand.entry_veh_h.<edge>`` for an edge that is not an entry or a missing entry."""
+    from cosim.sumo.demand import entry_counts
+    from cosim.sumo.netbuild import read_network
+
+    try:
+        return entry_counts(read_network(scenario.network),
+                            scenario.demand_spec(scenario.settings.run.density_veh_h_lane, 3600.0, 0))
+    except InputError as exc:
+        raise InputError(exc.message, source=str(scenario.source), field=f"demand.{exc.field}") from None
 
 
 __all__ = ["BUNDLED_SCENARIOS", "EGO_ID", "Scenario", "ScenarioFile", "check_routes", "load_scenario",
-           "named_network_file", "read_scenario_file", "scenario_path"]
+           "check_entry_table", "named_network_file", "read_scenario_file", "scenario_path"]

@@ -3,6 +3,12 @@
 A scenario may point at a ``.sumocfg`` instead of a ``.net.xml``: its ``net-file``, ``route-files`` and
 ``additional-files`` (paths relative to the configuration's folder, as SUMO resolves them) are used, and
 its routes are the run's HDV demand (scaled by the scenario's ``demand.scale`` through SUMO's ``--scale``).
+
+Every output lands in the run's folder, whatever the configuration says (:func:`redirect_outputs`): its
+additional files are copied into the run folder (``cfg.<name>``) with each output attribute (a detector's
+``file``, a calibrator's ``output``, a timed event's ``dest``) pointing into the run folder and each input
+reference (a rerouter's ``file``, an ``include``'s ``href``) made absolute; the configuration's own
+``<output>`` and ``<report>`` file options are passed to SUMO with their files in the run folder.
 """
 
 from __future__ import annotations
@@ -92,7 +98,67 @@ def count_demand(route_files: tuple[Path, ...], end_s: float) -> int | None:
     return total
 
 
-__all__ = ["SumoConfig", "count_demand", "parse_xml", "read_sumocfg"]
+# (tag, attribute) of additional-file elements that name an output SUMO writes
+_OUTPUT_ATTRIBUTES = {"file": ("inductionLoop", "e1Detector", "instantInductionLoop", "laneAreaDetector",
+                                "e2Detector", "multiLaneAreaDetector", "entryExitDetector", "e3Detector",
+                                "edgeData", "laneData", "edgeRelations", "tazRelations", "meanData", "routeProbe",
+                                "vTypeProbe", "chargingEvents"),
+                      "output": ("calibrator", "laneCalibrator", "routeCalibrator"),
+                      "dest": ("timedEvent",)}
+_INPUT_ATTRIBUTES = {"file": ("rerouter", "variableSpeedSign", "vss"), "href": ("include",)}
+_FILE_OPTION_SUFFIXES = ("-output", "-dump", "-log")
+_FILE_OPTIONS = ("log", "message-log", "error-log")
+_EGO_OPTIONS = ("fcd-output", "device.ssm", "output-prefix", "save-configuration")  # set by the runner
+COPY_PREFIX = "cfg."
+
+
+def _redirected(value: str, run_dir: Path, taken: dict[str, str]) -> str:
+    """The run-folder path [absolute] of an output named ``value``: its file name, numbered when two
+    different outputs share a name."""
+    name = Path(value).name or "output.xml"
+    target = name
+    index = 1
+    while taken.get(target, value) != value:
+        index += 1
+        target = f"{Path(name).stem}.{index}{Path(name).suffix}"
+    taken[target] = value
+    return str((run_dir / target).resolve())
+
+
+def redirect_outputs(config: SumoConfig, run_dir: str | Path) -> tuple[tuple[Path, ...], list[str]]:
+    """(copies of the configuration's additional files in ``run_dir``, SUMO options for its own file
+    outputs), every output in ``run_dir`` (module docstring)."""
+    folder = Path(run_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    taken: dict[str, str] = {}
+    copies = []
+    for source in config.additional_files:
+        tree = parse_xml(source)
+        for element in tree.getroot().iter():
+            for attribute, tags in _OUTPUT_ATTRIBUTES.items():
+                if element.tag in tags and element.get(attribute):
+                    element.set(attribute, _redirected(element.get(attribute, ""), folder, taken))
+            for attribute, tags in _INPUT_ATTRIBUTES.items():
+                if element.tag in tags and element.get(attribute):
+                    element.set(attribute, str((source.parent / element.get(attribute, "")).resolve()))
+        copy = folder / f"{COPY_PREFIX}{source.name}"
+        tree.write(copy, encoding="unicode")
+        copies.append(copy)
+    options: list[str] = []
+    root = parse_xml(config.path).getroot()
+    for section in ("output", "report"):
+        for element in root.findall(f".//{section}"):
+            for option in element:
+                name, value = option.tag, option.get("value", "")
+                is_file = name.endswith(_FILE_OPTION_SUFFIXES) or name in _FILE_OPTIONS
+                if not value or name.startswith(_EGO_OPTIONS) or f"--{name}" in options or \
+                        (section == "report" and not is_file):
+                    continue  # report options other than log files are the runner's (quiet, step log)
+                options += [f"--{name}", _redirected(value, folder, taken) if is_file else value]
+    return tuple(copies), options
+
+
+__all__ = ["COPY_PREFIX", "SumoConfig", "count_demand", "parse_xml", "read_sumocfg", "redirect_outputs"]
 
 
 REPLAY_FILE = "run.sumocfg"
