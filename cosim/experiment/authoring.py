@@ -42,9 +42,11 @@ import sumolib
 
 from cosim.config import load_dataclass, read_toml
 from cosim.errors import InputError
-from cosim.experiment.scenario import ScenarioFile, VehicleSettings, load_scenario, scenario_path
+from cosim.experiment.scenario import ScenarioFile, VehicleSettings, check_entry_table, load_scenario, scenario_path
+from cosim.sumo.sumocfg import SumoConfig, count_demand, read_sumocfg
 from cosim.sumo.demand import DemandSpec, entry_counts
-from cosim.sumo.netbuild import BUNDLED_NETWORKS, DETECTOR_SETBACK_M, RAMP_ROLE, net_file, read_network
+from cosim.sumo.netbuild import (BUNDLED_NETWORKS, DETECTOR_SETBACK_M, NetworkInfo, SignalOnRoute,
+                                 entry_and_exit_edges, net_file, read_network, signals_on_route)
 
 NET_SUFFIX = ".net.xml"
 VEHICLE_CLASS = "passenger"
@@ -104,8 +106,7 @@ def drivable_edges(net: Any) -> list[Any]:
 
 
 def _entries_and_exits(net: Any) -> tuple[list[Any], list[Any]]:
-    edges = drivable_edges(net)
-    return [e for e in edges if not e.getIncoming()], [e for e in edges if not e.getOutgoing()]
+    return entry_and_exit_edges(net)
 
 
 def route_length_m(route: tuple[Any, ...]) -> float:
@@ -202,6 +203,58 @@ def ending_lanes_on(net: Any, edge_id: str) -> list[Any]:
     return [] if not edge.getOutgoing() else [lane for lane in car_lanes(edge) if not lane.getOutgoing()]
 
 
+# --- lanes that continue along a route ---------------------------------------------------------------------
+
+def continuing_lanes(route: tuple[Any, ...]) -> list[tuple[int, ...]]:
+    """Per route edge, the indices of its car lanes with a connection to the next route edge (every car
+    lane of the last edge): where the ego must be when it leaves that edge."""
+    result = []
+    for edge, following in zip(route, (*route[1:], None)):
+        lanes = car_lanes(edge)
+        if following is not None:
+            lanes = [lane for lane in lanes if any(c.getTo() == following for c in lane.getOutgoing())]
+        result.append(tuple(lane.getIndex() for lane in lanes))
+    return result
+
+
+@dataclass(frozen=True)
+class LanePlan:
+    """The fewest lane changes [-] that drive ``route``: ``changes`` from ``depart_lane`` on the first
+    edge, the ``continuing`` lanes of every edge (:func:`continuing_lanes`); ``changes`` is None when no
+    lane sequence drives the route (a lane missing a connection)."""
+
+    depart_lane: int
+    changes: int | None
+    continuing: tuple[tuple[int, ...], ...]
+
+
+def lane_plan(route: tuple[Any, ...]) -> LanePlan:
+    """Dynamic programme from the last edge back: the cost of a lane is the fewest lane changes that drive
+    the rest of the route from it (change within the edge to a continuing lane, follow its connection to
+    the next edge); the depart lane is the cheapest car lane of the first edge, the rightmost on a tie."""
+    continuing = continuing_lanes(route)
+    cost: dict[int, float] = {lane.getIndex(): 0.0 for lane in car_lanes(route[-1])}
+    for index in range(len(route) - 2, -1, -1):
+        edge, following = route[index], route[index + 1]
+        leave: dict[int, float] = {}
+        for lane in car_lanes(edge):
+            onward = [cost.get(c.getToLane().getIndex(), math.inf) for c in lane.getOutgoing()
+                      if c.getTo() == following]
+            leave[lane.getIndex()] = min(onward, default=math.inf)
+        cost = {lane.getIndex(): min((abs(lane.getIndex() - k) + v for k, v in leave.items()), default=math.inf)
+                for lane in car_lanes(edge)}
+    depart = min(cost, key=lambda k: (cost[k], k))
+    return LanePlan(depart, None if math.isinf(cost[depart]) else int(cost[depart]), tuple(continuing))
+
+
+def constrained_lanes(route: tuple[Any, ...], plan: LanePlan) -> list[tuple[str, tuple[int, ...]]]:
+    """The ``[mission.lanes]`` of a lane-sequence mission: every route edge on which only some car lanes
+    continue, then the last edge with all of its car lanes."""
+    pairs = [(edge.getID(), lanes) for edge, lanes in zip(route[:-1], plan.continuing[:-1])
+             if len(lanes) < len(car_lanes(edge))]
+    return [*pairs, (route[-1].getID(), plan.continuing[-1])]
+
+
 # --- writing a new scenario -------------------------------------------------------------------------------
 
 def _round_up_s(value_s: float) -> float:
@@ -212,12 +265,12 @@ def _toml_string(text: str) -> str:
     return json.dumps(text)  # a JSON string is a valid TOML basic string
 
 
-def _edge_table(net: Any) -> list[str]:
+def _edge_table(net: Any, info: NetworkInfo) -> list[str]:
     entries, exits = _entries_and_exits(net)
     roles = {e.getID(): "entry" for e in entries} | {e.getID(): "exit" for e in exits}
-    for edge in entries:
-        if edge.getParam("cosim.role") == RAMP_ROLE:
-            roles[edge.getID()] = "entry (on-ramp)"
+    for entry in info.entries:
+        if entry.is_ramp:
+            roles[entry.edge_id] = "entry (on-ramp)"
     edges = drivable_edges(net)
     width = max(8, *(len(e.getID()) for e in edges[:MAX_LISTED_EDGES]))
     rows = [f"#   {'id'.ljust(width)}  lanes  length [m]  speed limit [m/s]  role"]
@@ -246,7 +299,7 @@ def _keyed(assignment: str, comment: str) -> str:
     return f"{assignment:<27} # {comment}"
 
 
-def _mission_lines(route: tuple[Any, ...], drop: EndingLane | None) -> tuple[list[str], str]:
+def _mission_lines(route: tuple[Any, ...], drop: EndingLane | None, plan: LanePlan) -> tuple[list[str], str]:
     """The ``[mission]`` table (chosen kind, then the other kinds commented out) and a one-line summary."""
     ids = [edge.getID() for edge in route]
     widest = max(route, key=lambda edge: len(car_lanes(edge)))
@@ -272,9 +325,21 @@ def _mission_lines(route: tuple[Any, ...], drop: EndingLane | None) -> tuple[lis
                  _keyed(f"edge = {_toml_string(ids[drop.route_index])}",
                         f"lane {drop.lane_id} ends {drop.length_m:.1f} m after the start of this edge")]
         summary = f"merge out of the ending lane {drop.lane_id}"
+    elif plan.changes:
+        chosen = "lanes"
+        pairs = constrained_lanes(route, plan)
+        where = "; ".join(f"{edge}: {' '.join(map(str, lanes))}" for edge, lanes in pairs[:-1])
+        table = ", ".join(f"{_toml_string(edge)} = [{', '.join(map(str, lanes))}]" for edge, lanes in pairs)
+        lines = [f"# Chosen: lanes, because no lane of {ids[0]} drives the route without a lane change (lanes",
+                 f"# that continue on the route: {where}); at least {plan.changes} lane change(s) from lane "
+                 f"{plan.depart_lane} of {ids[0]}.",
+                 _keyed('kind = "lanes"', "accomplished once driven through these lanes and centred on the last edge"),
+                 _keyed(f"lanes = {{ {table} }}", "route edge -> the lanes of it that continue on the route")]
+        summary = f"follow the lanes of the route ({plan.changes} lane change(s) at least)"
     else:
         chosen = "cross"
-        lines = ["# Chosen: cross, because no lane the ego can start in ends along the route.",
+        lines = ["# Chosen: cross, because the ego can drive the route in one lane chain from lane "
+                 f"{plan.depart_lane} and no lane it can start in ends.",
                  _keyed('kind = "cross"', "accomplished once the ego drives onto exit_edge"),
                  _keyed(f"exit_edge = {_toml_string(ids[-1])}", "the last edge of the route")]
         summary = f"drive through to {ids[-1]}"
@@ -285,6 +350,55 @@ def _mission_lines(route: tuple[Any, ...], drop: EndingLane | None) -> tuple[lis
     return lines[:-1], summary
 
 
+def _network_and_config(path: Path) -> tuple[Path, SumoConfig | None]:
+    """(the ``.net.xml``, the configuration) of a ``.net.xml`` or a ``.sumocfg`` given to ``new``."""
+    if path.suffix == ".sumocfg":
+        config = read_sumocfg(path)
+        return config.net_file, config
+    return path, None
+
+
+def _entry_comment(info: NetworkInfo, per_hour: dict[str, int], config: SumoConfig | None) -> list[str]:
+    """Comment rows: every entry with its role (and why) and the generated demand it implies."""
+    if config is not None:
+        return [f"# HDV demand: the routes of {config.path.name} (demand.source = \"sumocfg\"); entries: "
+                + ", ".join(e.edge_id for e in info.entries)]
+    rows = [f"# Entries, their role (edge param cosim.role, else inferred from lanes, speed limits and lanes that",
+            f"# end) and the HDV demand that implies at {DEFAULT_DENSITY_VEH_H_LANE:g} veh/h/lane:"]
+    width = max(8, *(len(e.edge_id) for e in info.entries))
+    rows += [f"#   {e.edge_id.ljust(width)}  {_count(e.lanes, 'lane'):<8} {per_hour[e.edge_id]:>6} veh/h  {e.reason}"
+             for e in info.entries]
+    return rows
+
+
+def _signal_comment(signals: list[SignalOnRoute], wait_s: float) -> list[str]:
+    """Comment rows: the traffic lights on the ego's route (none: one row saying so)."""
+    if not signals:
+        return ["# Signals on the ego's route: none."]
+    rows = [f"# Signals on the ego's route (duration_s includes the worst-case waits, {wait_s:g} s):"]
+    rows += [f"#   {signal.describe()}" for signal in signals]
+    rows += [f"# WARNING: {signal.tls_id} never turns green for {signal.from_edge} -> {signal.to_edge}: the ego "
+             "cannot pass it (change its program in netedit, or the route)" for signal in signals if signal.never_green]
+    return rows
+
+
+def _demand_lines(info: NetworkInfo, per_hour: dict[str, int], ramps: list[str],
+                  config: SumoConfig | None) -> list[str]:
+    """The ``[demand]`` table: the ramp share where there are on-ramps, and a commented per-entry table."""
+    if config is not None:
+        return ["[demand]", _keyed('source = "sumocfg"', f"the routes of {config.path.name}"),
+                _keyed("scale = 1.0", "[-] SUMO's --scale of those routes")]
+    lines = (["[demand]", _keyed("ramp_share = 0.2", f"[-] share of the demand entering from the on-ramp(s) "
+                                                     f"{', '.join(ramps)}")] if ramps else
+             [_keyed("# [demand]", "with an on-ramp entry (edge param cosim.role = \"ramp\", or inferred):"),
+              _keyed("# ramp_share = 0.2", "[-] share of the demand entering from the on-ramp(s)")])
+    lines += ["# If you know your counts, give every entry's flow instead (at density_veh_h_lane; a run at another",
+              "# density scales them; remove ramp_share):",
+              "# [demand.entry_veh_h]"]
+    lines += [_keyed(f"# {_toml_string(e.edge_id)} = {float(per_hour[e.edge_id]):.1f}", "[veh/h]") for e in info.entries]
+    return lines
+
+
 def new_scenario_text(net_file: Path, *, from_edge: str | None = None, to_edge: str | None = None,
                       output_dir: Path | None = None) -> str:
     """A commented starting scenario (TOML text) for the network ``net_file`` (choices: module docstring).
@@ -293,22 +407,26 @@ def new_scenario_text(net_file: Path, *, from_edge: str | None = None, to_edge: 
     written to), or absolute when ``output_dir`` is None. InputError names the file and ``--from``/``--to``
     for a missing or unreadable network, edges not in it, or no route between them.
     """
-    net_path = Path(net_file)
+    net_path, config = _network_and_config(Path(net_file))
     net = read_net(net_path)
+    info = read_network(net_path)
     trips = entry_exit_trips(net)
-    route = choose_route(net, from_edge, to_edge, source=str(net_path), trips=trips)
+    route = choose_route(net, from_edge, to_edge, source=str(net_file), trips=trips)
     ids = [edge.getID() for edge in route]
-    entries = _entries_and_exits(net)[0]
+    signals = signals_on_route(net_path, tuple(ids), config.additional_files if config else ())
+    wait_s = sum(signal.worst_wait_s for signal in signals if not signal.never_green)
     warmup_s = _round_up_s(max((free_flow_time_s(r) for r in trips), default=free_flow_time_s(route)))
-    duration_s = warmup_s + _round_up_s(TRIP_MARGIN_FACTOR * free_flow_time_s(route) + TRIP_MARGIN_S)
+    duration_s = warmup_s + _round_up_s(TRIP_MARGIN_FACTOR * free_flow_time_s(route) + TRIP_MARGIN_S + wait_s)
     drop = ending_lane(route)
-    depart_lane = drop.depart_lane if drop else car_lanes(route[0])[0].getIndex()
+    plan = lane_plan(route)
+    depart_lane = drop.depart_lane if drop else plan.depart_lane
     first_lane = route[0].getLane(depart_lane)
     depart_pos_m = min(DEPART_POS_M, 0.5 * first_lane.getLength())
     depart_speed_m_s = math.floor(10.0 * DEPART_SPEED_SHARE * first_lane.getSpeed()) / 10.0
-    mission, summary = _mission_lines(route, drop)
+    mission, summary = _mission_lines(route, drop, plan)
     how = " ".join(filter(None, [f"--from {from_edge}" if from_edge else "", f"--to {to_edge}" if to_edge else ""]))
-    ramps = [e.getID() for e in entries if e.getParam("cosim.role") == RAMP_ROLE]
+    ramps = [e.edge_id for e in info.entries if e.is_ramp]
+    per_hour = entry_counts(info, DemandSpec(str(net_path), DEFAULT_DENSITY_VEH_H_LANE, 3600.0, 0))
     lines = [
         f"# Scenario for the network {net_path.name}, written by `cosim scenario new`. Check it with",
         "# `cosim scenario check FILE`; run it with `cosim run FILE` or list it in an experiment file.",
@@ -317,19 +435,23 @@ def new_scenario_text(net_file: Path, *, from_edge: str | None = None, to_edge: 
         "#",
         f"# Edges of the network that {VEHICLE_CLASS} cars may use (entries have no predecessor: HDV demand",
         "# starts there; exits have no successor: one E1 detector per exit lane counts the throughput):",
-        *_edge_table(net),
+        *_edge_table(net, info),
         "#",
+        *_entry_comment(info, per_hour, config),
+        "#",
+        *_signal_comment(signals, wait_s),
         f"# Ego route ({'given ' + how if how else 'the longest trip from an entry to an exit'}; shortest path):",
         f"#   {' -> '.join(ids)} ({route_length_m(route):.1f} m, {free_flow_time_s(route):.1f} s at the speed "
         "limits)",
         "",
         _keyed('# name = "..."', "defaults to this file's name without .toml"),
         f"description = {_toml_string(f'ego {ids[0]} to {ids[-1]}: {summary}')}",
-        _keyed(f"network = {_toml_string(_network_reference(net_path, output_dir))}",
-               "the .net.xml, relative to this file's folder (or a bundled network name)"),
+        _keyed(f"network = {_toml_string(_network_reference(Path(net_file), output_dir))}",
+               "the .net.xml or .sumocfg, relative to this file's folder (or a bundled network name)"),
         "",
         "[run]",
-        _keyed(f"duration_s = {duration_s:.1f}", "[s] simulated time; HDV demand covers all of it"),
+        _keyed(f"duration_s = {duration_s:.1f}", "[s] simulated time; HDV demand covers all of it"
+               + (f" (includes {wait_s:g} s of worst-case signal waits)" if wait_s else "")),
         _keyed(f"warmup_s = {warmup_s:.1f}", "[s] traffic fills the network (longest free-flow trip, rounded "
                "up); then the ego departs; not measured"),
         _keyed(f"density_veh_h_lane = {DEFAULT_DENSITY_VEH_H_LANE:.1f}", "[veh/h/lane] HDV density at every "
@@ -337,10 +459,7 @@ def new_scenario_text(net_file: Path, *, from_edge: str | None = None, to_edge: 
         _keyed("step_length_s = 0.1", "[s] simulation step"),
         _keyed("lateral_resolution_m = 0.8", "[m] sublane width of SUMO's sublane model"),
         "",
-        *(["[demand]", _keyed("ramp_share = 0.2", f"[-] share of the demand entering from the on-ramp(s) "
-                                                  f"{', '.join(ramps)}")] if ramps else
-          [_keyed("# [demand]", 'with an on-ramp entry (edge param cosim.role = "ramp", set in netedit):'),
-           _keyed("# ramp_share = 0.2", "[-] share of the demand entering from the on-ramp(s)")]),
+        *_demand_lines(info, per_hour, ramps, config),
         "",
         "[ego]",
         _keyed(f"route = {json.dumps(ids)}", "edge ids, each connected to the next"),
@@ -374,10 +493,19 @@ def new_scenario_text(net_file: Path, *, from_edge: str | None = None, to_edge: 
 
 # --- checking a scenario ----------------------------------------------------------------------------------
 
-def _network_path(path: Path, settings: ScenarioFile) -> Path:
+def _network_path(path: Path, settings: ScenarioFile) -> tuple[Path, SumoConfig | None]:
+    """(the ``.net.xml``, the ``.sumocfg`` if the scenario names one) of a scenario file; InputError naming
+    the scenario's ``network`` field for a configuration that cannot be read."""
     if settings.network in BUNDLED_NETWORKS:
-        return net_file(settings.network)
-    return (path.parent / settings.network).resolve()
+        return net_file(settings.network), None
+    named = (path.parent / settings.network).resolve()
+    if named.suffix != ".sumocfg":
+        return named, None
+    try:
+        config = read_sumocfg(named)
+    except InputError as exc:
+        raise InputError(f"{exc} (the configuration of this scenario)", source=str(path), field="network") from None
+    return config.net_file, config
 
 
 def _check_insertion(net: Any, vehicle: VehicleSettings, where: str, source: str) -> str:
@@ -424,6 +552,16 @@ def _mission_line(net: Any, settings: ScenarioFile, source: str) -> list[str]:
     if mission.kind == "cross":
         on_route(mission.exit_edge, "mission.exit_edge")
         return [f"mission: cross onto {mission.exit_edge}"]
+    if mission.kind == "lanes":
+        for edge_id, lanes in mission.lanes.items():
+            usable = [lane.getIndex() for lane in car_lanes(net.getEdge(edge_id))]
+            wrong = [index for index in lanes if index not in usable]
+            if wrong or not lanes:
+                raise InputError(f"expected car lane indices of {edge_id} ({' '.join(map(str, usable))}), got "
+                                 f"{list(lanes)}", source=source, field=f"mission.lanes.{edge_id}")
+        return ["mission: drive the route in the lanes " + "; ".join(
+            f"{edge_id} {' '.join(map(str, lanes))}" for edge_id, lanes in mission.lanes.items())
+            + ", centred on the last"]
     leader = next(v for v in settings.vehicles if v.id == mission.leader)
     return [f"mission: overtake {leader.id} (route {' -> '.join(leader.route)}) on the lane to the left, start "
             f"at a {mission.trigger_gap_m:g} m gap, return {mission.return_gap_m:g} m ahead of it"]
@@ -433,23 +571,45 @@ def _count(number: int, singular: str, plural: str | None = None) -> str:
     return f"{number} {singular if number == 1 else plural or singular + 's'}"
 
 
+def _demand_lines_checked(scenario: Any, info: NetworkInfo, config: SumoConfig | None, source: str) -> list[str]:
+    """What the run's HDV demand is: the configuration's routes, or per entry (role, veh/h) at the
+    scenario's density (its per-entry table where given). InputError names ``demand.*`` fields."""
+    settings = scenario.settings
+    run = settings.run
+    if scenario.demand_source == "sumocfg":
+        counted = count_demand(config.route_files, run.duration_s) if config else None
+        size = "flows of unknown size" if counted is None else f"{round(counted * settings.demand.scale)} vehicles"
+        return [f"HDV demand: the routes of {config.path.name if config else 'the configuration'} ({size} over "
+                f"{run.duration_s:g} s, scale {settings.demand.scale:g})"]
+    if settings.demand.entry_veh_h:
+        per_hour, how = check_entry_table(scenario), "from [demand.entry_veh_h]"
+    else:
+        try:
+            per_hour = entry_counts(info, scenario.demand_spec(run.density_veh_h_lane, 3600.0, 0))
+        except InputError as exc:
+            raise InputError(exc.message, source=source, field=f"demand.{exc.field}") from None
+        how = f"at the default {run.density_veh_h_lane:g} veh/h/lane"
+    return [f"entries (HDV demand {how}): " + ", ".join(
+        f"{e.edge_id} ({_count(e.lanes, 'lane')}{', on-ramp' if e.is_ramp else ''}) {per_hour[e.edge_id]} veh/h"
+        for e in info.entries)] + [f"  {e.edge_id}: {e.reason}" for e in info.entries if e.is_ramp]
+
+
 def check_scenario(path: Path) -> list[str]:
     """Validate a scenario file beyond :func:`load_scenario` (module docstring) and describe the run it
     defines: network, entries with their demand at the default density, the ego's route with edge lengths,
-    the mission, duration and warm-up, detector lanes. InputError names the file and the field."""
+    the signals on it, the mission, duration and warm-up, detector lanes. A ``.sumocfg`` network is
+    checked as a run reads it. InputError names the file and the field (a signal on the route that never
+    turns green for the route's movement: ``ego.route``)."""
     source_path = scenario_path(path)
     source = str(source_path)
     settings = load_dataclass(ScenarioFile, read_toml(source_path), source=source)
-    network_path = _network_path(source_path, settings)
+    network_path, config = _network_path(source_path, settings)
     try:
         net = read_net(network_path)
     except InputError as exc:
         raise InputError(f"{exc} (the network of this scenario)", source=source, field="network") from None
     scenario = load_scenario(source_path)
     run, ego = settings.run, settings.ego
-    if not run.density_veh_h_lane >= 0:
-        raise InputError(f"expected a density >= 0 veh/h/lane, got {run.density_veh_h_lane}", source=source,
-                         field="run.density_veh_h_lane")
     ego_depart = _check_insertion(net, ego, "ego", source)
     scripted = [f"scripted vehicle {v.id}: {' -> '.join(v.route)}, {_check_insertion(net, v, f'vehicles[{i}]', source)}"
                 for i, v in enumerate(settings.vehicles)]
@@ -457,20 +617,22 @@ def check_scenario(path: Path) -> list[str]:
     info = read_network(network_path)
     if not info.exit_lanes:
         raise InputError("the network has no exit lane for the detectors", source=source, field="network")
-    try:
-        per_hour = entry_counts(info, DemandSpec(str(network_path), run.density_veh_h_lane, 3600.0, 0,
-                                                 ramp_share=settings.demand.ramp_share))
-    except InputError as exc:
-        raise InputError(str(exc), source=source, field="demand.ramp_share") from None
+    demand = _demand_lines_checked(scenario, info, config, source)
     route = tuple(net.getEdge(e) for e in ego.route)
+    signals = signals_on_route(network_path, tuple(ego.route), config.additional_files if config else ())
+    blocked = [signal for signal in signals if signal.never_green]
+    if blocked:
+        raise InputError(f"signal {blocked[0].tls_id} (program {blocked[0].program_id}) never turns green for "
+                         f"{blocked[0].from_edge} -> {blocked[0].to_edge}: the ego cannot pass it", source=source,
+                         field="ego.route")
+    wait_s = sum(signal.worst_wait_s for signal in signals)
     lines = [f"network: {settings.network} ({_count(len(drivable_edges(net)), 'edge')}, "
              f"{_count(len(info.entries), 'entry', 'entries')}, {_count(len(info.exits), 'exit')})",
-             f"entries (HDV demand at the default {run.density_veh_h_lane:g} veh/h/lane): " + ", ".join(
-                 f"{e.edge_id} ({_count(e.lanes, 'lane')}{', on-ramp' if e.is_ramp else ''}) "
-                 f"{per_hour[e.edge_id]} veh/h"
-                 for e in info.entries),
+             *demand,
              "ego route: " + " -> ".join(f"{edge.getID()} ({edge.getLength():.1f} m)" for edge in route)
              + f", {route_length_m(route):.1f} m, {free_flow_time_s(route):.1f} s at the speed limits",
+             *([f"signals on the route: {len(signals)}, worst-case wait {wait_s:g} s in all"] if signals else []),
+             *[f"  {signal.describe()}" for signal in signals],
              f"ego departs at {run.warmup_s:g} s in {ego_depart}",
              *scripted, *mission,
              f"run: {run.duration_s:g} s simulated, warm-up {run.warmup_s:g} s, measured "
@@ -478,11 +640,13 @@ def check_scenario(path: Path) -> list[str]:
              f"{run.lateral_resolution_m:g} m",
              f"detectors: an induction loop {DETECTOR_SETBACK_M:g} m before the end of each exit lane: "
              + ", ".join(lane_id for lane_id, _length in info.exit_lanes)]
-    if run.duration_s - run.warmup_s < free_flow_time_s(route):
+    needed_s = free_flow_time_s(route) + wait_s
+    if run.duration_s - run.warmup_s < needed_s:
+        waits = f" plus {wait_s:g} s of worst-case signal waits" if wait_s else ""
         lines.append(f"warning: {run.duration_s - run.warmup_s:g} s after the warm-up is less than the ego's "
-                     f"free-flow trip ({free_flow_time_s(route):.1f} s); it will not reach the end of its route")
+                     f"free-flow trip ({free_flow_time_s(route):.1f} s){waits}; it may not reach the end of its route")
     lines.append(f"ok: {scenario.name} is ready to run")
     return lines
 
 
-__all__ = ["EndingLane", "check_scenario", "choose_route", "ending_lane", "new_scenario_text", "read_net"]
+__all__ = ["EndingLane", "LanePlan", "check_scenario", "continuing_lanes", "lane_plan", "choose_route", "ending_lane", "new_scenario_text", "read_net"]
