@@ -1,7 +1,7 @@
 """Scenario authoring for a network the tool has not seen: a commented starting file, and a pre-run check.
 
 :func:`new_scenario_text` writes a scenario TOML for any ``.net.xml`` (drawn in netedit, or built by
-netconvert). Its choices, written as comments into the file:
+netconvert) or ``.sumocfg`` (its network; its routes become the demand). Its choices, written as comments into the file:
 
 * **route** of the ego: the given ``from_edge``/``to_edge`` joined by sumolib's shortest path for
   passenger cars; by default the longest (in metres) of the shortest paths from an entry edge (no
@@ -9,14 +9,22 @@ netconvert). Its choices, written as comments into the file:
 * **mission**: ``merge`` when the ego can start in a car lane that, followed straight along the route
   (lane connections to the next route edge), *ends*: it has no outgoing connection at all before the last
   route edge (a lane drop or an acceleration lane; sidewalks and other lanes cars may not use are
-  ignored). The ego departs in that lane (the rightmost such lane,
-  ending earliest) and the mission edge is the edge on which the lane ends. Otherwise ``cross`` onto the
-  route's last edge (a mission with no lane or leader to choose; lanes that turn elsewhere are left by
-  the controller as the route requires). The other kinds are listed, commented out, with values for the
-  network;
+  ignored). The ego departs in that lane (the rightmost such lane, ending earliest) and the mission edge
+  is the edge on which the lane ends. Otherwise, when no lane chain of the first edge reaches the last
+  edge without a lane change (a weave, a turn lane), ``lanes``
+  (:class:`cosim.control.lane_sequence.LaneSequenceMission`): per route edge on which only some lanes
+  continue on the route, those lanes, and the last edge; the ego departs in the lane with the fewest lane
+  changes to drive the route (:func:`lane_plan`). Otherwise ``cross`` onto the route's last edge, from a
+  lane that needs no change. The other kinds are listed, commented out, with values for the network;
+* **entries**: each entry's role (``cosim.role``, else inferred, ``cosim.sumo.netbuild.entry_role``) and
+  the demand it implies at the default density, and a commented ``[demand.entry_veh_h]`` table with
+  those flows for authors who know their counts;
+* **signals** on the route (``cosim.sumo.netbuild.signals_on_route``: program, cycle, green time and
+  worst-case wait of the route's movement; a program that never turns green is flagged);
 * **run settings**: ``warmup_s`` = the longest free-flow trip between an entry and an exit (sum of edge
   length / speed limit) rounded up to 10 s; ``duration_s`` = warm-up + 1.5 x the ego's free-flow trip
-  + 20 s, rounded up to 10 s (the ego can finish its route with slow traffic and a delayed insertion);
+  + 20 s + the worst-case waits at the signals on the route, rounded up to 10 s (the ego can finish its
+  route with slow traffic, a delayed insertion and every signal red on arrival);
 * **departure**: in the lane chosen above (else the rightmost car lane), 5 m into the first edge (or its
   middle if shorter) at 0.8 x the lane's speed limit.
 
@@ -24,8 +32,11 @@ netconvert). Its choices, written as comments into the file:
 routes connected, depart lanes exist), then checks what SUMO and the runner would only find out at run
 time (every vehicle can be inserted: a depart lane cars may use, depart position within it, depart speed
 at most 1.5 x the lane's speed limit; the mission's edges are on the ego's route and its lane is a car
-lane; the network has exit lanes for the detectors; density >= 0) and returns lines describing what the
-run will do. Every problem is an :class:`cosim.errors.InputError` naming the file and the field.
+lane; the network has exit lanes for the detectors; density >= 0; no signal on the route that never
+turns green for its movement; a per-entry demand table names every entry and nothing else) and returns
+lines describing what the run will do. A ``.sumocfg`` scenario is checked as a run reads it (its network,
+its routes as the demand, its additional files' signal programs). Every problem is an
+:class:`cosim.errors.InputError` naming the file and the field.
 """
 
 from __future__ import annotations
@@ -308,6 +319,10 @@ def _mission_lines(route: tuple[Any, ...], drop: EndingLane | None, plan: LanePl
         "lane": [_keyed('# kind = "lane"', "reach a lane of an edge and settle there (centred within 0.5 m)"),
                  _keyed(f"# edge = {_toml_string(widest.getID())}", "an edge of the route"),
                  _keyed(f"# lane = {top_lane}", "[-] lane index on it (its leftmost car lane)")],
+        "lanes": [_keyed('# kind = "lanes"', "drive the route in these lanes of its edges (continue on it)"),
+                  _keyed("# lanes = { " + ", ".join(f"{_toml_string(edge)} = [{', '.join(map(str, lanes))}]"
+                                                  for edge, lanes in constrained_lanes(route, plan)) + " }",
+                         "route edge -> lane indices")],
         "cross": [_keyed('# kind = "cross"', "drive onto exit_edge (e.g. through a junction)"),
                   _keyed(f"# exit_edge = {_toml_string(ids[-1])}", "an edge of the route")],
         "overtake": [_keyed('# kind = "overtake"', "overtake a scripted slow leader on the lane to the left"),
