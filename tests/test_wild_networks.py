@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 from cosim.errors import InputError
-from cosim.experiment.animate import run_network_file
+from cosim.experiment.animate import render, run_network_file
 from cosim.experiment.authoring import check_scenario, lane_plan, new_scenario_text, read_net
 from cosim.experiment.run_summary import read_run
 from cosim.experiment.runner import RunSpec, run
@@ -222,6 +222,26 @@ def test_check_accepts_a_sumocfg_scenario_and_refuses_a_signal_that_never_turns_
         check_scenario(path)
 
 
+def test_a_signal_red_for_longer_than_a_run_is_flagged_not_waited_for(tmp_path: Path) -> None:
+    net = build(tmp_path, "cross", CROSS_NODES, CROSS_EDGES, signal="C")
+    links = len(ET.parse(net).getroot().find("tlLogic").find("phase").get("state"))
+    (tmp_path / "meter.add.xml").write_text(
+        f'<additional><tlLogic id="C" type="static" programID="meter" offset="0"><phase duration="10000" '
+        f'state="{"r" * links}"/><phase duration="5" state="{"G" * links}"/></tlLogic></additional>')
+    (tmp_path / "cars.rou.xml").write_text("<routes/>")
+    (tmp_path / "cross.sumocfg").write_text(
+        '<configuration><input><net-file value="cross.net.xml"/><route-files value="cars.rou.xml"/>'
+        '<additional-files value="meter.add.xml"/></input></configuration>')
+    (signal,) = signals_on_route(net, ("west_in", "north_out"), (tmp_path / "meter.add.xml",))
+    assert (signal.program_id, signal.cycle_s, signal.green_s, signal.worst_wait_s) == ("meter", 10005, 5, 10000)
+    path = write_new(tmp_path / "cross.sumocfg", tmp_path / "meter.toml", from_edge="west_in", to_edge="north_out")
+    text = path.read_text()
+    assert "# WARNING: C can stay red for 10000 s for west_in -> north_out" in text
+    assert tomllib.loads(text)["run"]["duration_s"] < 300  # the 10000 s are not waited for
+    assert any(line.startswith("warning: ") and "10000 s of worst-case signal waits" in line
+               for line in check_scenario(path))
+
+
 @pytest.mark.sumo
 def test_the_signalised_crossing_runs_on_three_seeds_and_animate_finds_the_network(tmp_path: Path) -> None:
     net = build(tmp_path, "cross", CROSS_NODES, CROSS_EDGES, signal="C")
@@ -234,3 +254,5 @@ def test_the_signalised_crossing_runs_on_three_seeds_and_animate_finds_the_netwo
         assert result.summary["mission_success"] and result.summary["collisions"] == 0, (seed, result.summary)
     events = read_run(tmp_path / "run-1")[2]
     assert run_network_file(tmp_path / "run-1", events) == net.resolve()
+    start = events.ego_depart_s
+    assert render(tmp_path / "run-1", tmp_path / "run-1.gif", every=10, start_s=start, end_s=start + 2.0).is_file()

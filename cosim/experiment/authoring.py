@@ -69,6 +69,7 @@ TRIP_MARGIN_S = 20.0               # [s] plus this much (insertion delay)
 TIME_STEP_ROUNDING_S = 10.0        # [s] run times are rounded up to a multiple of this
 DEFAULT_DENSITY_VEH_H_LANE = 1000.0  # [veh/h/lane]
 MAX_LISTED_EDGES = 200             # edge rows written into a new scenario's comments
+MAX_SIGNAL_WAIT_S = 300.0          # [s] a longer worst-case red is flagged (a ramp meter left red), not waited for
 
 
 # --- reading a network ------------------------------------------------------------------------------------
@@ -394,6 +395,9 @@ def _signal_comment(signals: list[SignalOnRoute], wait_s: float) -> list[str]:
     rows += [f"#   {signal.describe()}" for signal in signals]
     rows += [f"# WARNING: {signal.tls_id} never turns green for {signal.from_edge} -> {signal.to_edge}: the ego "
              "cannot pass it (change its program in netedit, or the route)" for signal in signals if signal.never_green]
+    rows += [f"# WARNING: {signal.tls_id} can stay red for {signal.worst_wait_s:g} s for {signal.from_edge} -> "
+             f"{signal.to_edge} (more than {MAX_SIGNAL_WAIT_S:g} s, not added to duration_s)"
+             for signal in signals if not signal.never_green and signal.worst_wait_s > MAX_SIGNAL_WAIT_S]
     return rows
 
 
@@ -429,7 +433,8 @@ def new_scenario_text(net_file: Path, *, from_edge: str | None = None, to_edge: 
     route = choose_route(net, from_edge, to_edge, source=str(net_file), trips=trips)
     ids = [edge.getID() for edge in route]
     signals = signals_on_route(net_path, tuple(ids), config.additional_files if config else ())
-    wait_s = sum(signal.worst_wait_s for signal in signals if not signal.never_green)
+    wait_s = sum(signal.worst_wait_s for signal in signals
+                 if not signal.never_green and signal.worst_wait_s <= MAX_SIGNAL_WAIT_S)
     warmup_s = _round_up_s(max((free_flow_time_s(r) for r in trips), default=free_flow_time_s(route)))
     duration_s = warmup_s + _round_up_s(TRIP_MARGIN_FACTOR * free_flow_time_s(route) + TRIP_MARGIN_S + wait_s)
     drop = ending_lane(route)
