@@ -149,6 +149,11 @@ def test_a_weave_route_gets_a_lane_sequence_mission_and_a_depart_lane_that_needs
     assert exiting["ego"]["depart_lane"] == 0  # one change (weave 1 -> 0) rather than two from lane 1
     assert "mission: drive the route in the lanes weave 1 2; main_out 0 1" in "\n".join(
         check_scenario(tmp_path / "weave.toml"))
+    wrong = tmp_path / "wrong.toml"
+    wrong.write_text((tmp_path / "weave.toml").read_text().replace('"weave" = [1, 2]', '"weave" = [0]'))
+    with pytest.raises(InputError, match=rf"^{re.escape(str(wrong))}: mission.lanes.weave: expected at least one "
+                                         r"lane of weave that continues on the route \(1 2\), got \[0\]$"):
+        check_scenario(wrong)
 
 
 def test_a_left_turn_departs_in_the_lane_that_turns_left(tmp_path: Path) -> None:

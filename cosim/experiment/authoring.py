@@ -573,12 +573,18 @@ def _mission_line(net: Any, settings: ScenarioFile, source: str) -> list[str]:
         on_route(mission.exit_edge, "mission.exit_edge")
         return [f"mission: cross onto {mission.exit_edge}"]
     if mission.kind == "lanes":
+        route_edges = tuple(net.getEdge(edge_id) for edge_id in route)
+        onward = dict(zip(route, continuing_lanes(route_edges)))
         for edge_id, lanes in mission.lanes.items():
             usable = [lane.getIndex() for lane in car_lanes(net.getEdge(edge_id))]
             wrong = [index for index in lanes if index not in usable]
             if wrong or not lanes:
                 raise InputError(f"expected car lane indices of {edge_id} ({' '.join(map(str, usable))}), got "
                                  f"{list(lanes)}", source=source, field=f"mission.lanes.{edge_id}")
+            if not set(lanes) & set(onward[edge_id]):
+                raise InputError(f"expected at least one lane of {edge_id} that continues on the route "
+                                 f"({' '.join(map(str, onward[edge_id]))}), got {list(lanes)}", source=source,
+                                 field=f"mission.lanes.{edge_id}")
         return ["mission: drive the route in the lanes " + "; ".join(
             f"{edge_id} {' '.join(map(str, lanes))}" for edge_id, lanes in mission.lanes.items())
             + ", centred on the last"]
