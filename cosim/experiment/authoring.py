@@ -379,7 +379,7 @@ def _entry_comment(info: NetworkInfo, per_hour: dict[str, int], config: SumoConf
     if config is not None:
         return [f"# HDV demand: the routes of {config.path.name} (demand.source = \"sumocfg\"); entries: "
                 + ", ".join(e.edge_id for e in info.entries)]
-    rows = [f"# Entries, their role (edge param cosim.role, else inferred from lanes, speed limits and lanes that",
+    rows = ["# Entries, their role (edge param cosim.role, else inferred from lanes, speed limits and lanes that",
             f"# end) and the HDV demand that implies at {DEFAULT_DENSITY_VEH_H_LANE:g} veh/h/lane:"]
     width = max(8, *(len(e.edge_id) for e in info.entries))
     rows += [f"#   {e.edge_id.ljust(width)}  {_count(e.lanes, 'lane'):<8} {per_hour[e.edge_id]:>6} veh/h  {e.reason}"

@@ -125,7 +125,7 @@ def entry_counts(info: NetworkInfo, spec: DemandSpec) -> dict[str, int]:
     ramps = [entry for entry in info.entries if entry.is_ramp]
     mainline = [entry for entry in info.entries if not entry.is_ramp]
     if spec.ramp_share is not None and not ramps:
-        raise InputError(f"network {info.name} has no on-ramp entry (edge param cosim.role=ramp)",
+        raise InputError(f"network {info.name} has no on-ramp entry (edge param cosim.role=ramp, or inferred)",
                          field="ramp_share")
     if not ramps:
         return {entry.edge_id: round(spec.density_veh_h_lane * entry.lanes * hours) for entry in info.entries}
