@@ -10,7 +10,7 @@ Commands:
       recompute a run's summary from its stored per-step logs and compare it with its summary.json
   cosim animate RUN_DIR -o FILE.gif|FILE.mp4 [--fps N] [--every N] [--window-m M] [--start-s S] [--end-s S]
       top-down animation of a stored run (lanes, vehicles, the ego's paths, a TTC/gap strip)
-  cosim scenario new --net FILE [--from EDGE --to EDGE] -o SCENARIO.toml [--force]
+  cosim scenario new --net NET.net.xml|CONFIG.sumocfg [--from EDGE --to EDGE] -o SCENARIO.toml [--force]
   cosim scenario check SCENARIO.toml
       write a commented starting scenario for a network; validate a scenario and say what a run will do
   cosim sweep EXPERIMENT [--workers N] [--scheduler ADDRESS] [--out DIR] [--retries N] [--timeout-s S]
@@ -339,8 +339,8 @@ def build_parser() -> ArgumentParser:
     scenario = sub.add_parser("scenario", help="write or check a scenario file for your own network")
     scenario_sub = scenario.add_subparsers(dest="scenario_command", parser_class=ArgumentParser, metavar="ACTION")
     scenario_sub.required = True
-    new = scenario_sub.add_parser("new", help="a commented starting scenario for a .net.xml")
-    new.add_argument("--net", required=True, metavar="FILE", help="the network (.net.xml, e.g. saved by netedit)")
+    new = scenario_sub.add_parser("new", help="a commented starting scenario for a .net.xml or .sumocfg")
+    new.add_argument("--net", required=True, metavar="FILE", help="the network (.net.xml, e.g. saved by netedit, or a .sumocfg)")
     new.add_argument("--from", dest="from_edge", metavar="EDGE", help="first edge of the ego's route")
     new.add_argument("--to", dest="to_edge", metavar="EDGE", help="last edge of the ego's route")
     new.add_argument("-o", "--out", "--output", dest="output", required=True, metavar="SCENARIO.toml", help="file to write")
