@@ -1,26 +1,31 @@
 """Report figures drawn with matplotlib's object API on the Agg canvas (no pyplot, no global backend).
 
-Every figure shows one scenario. Each planner has one colour and one marker everywhere
-(:func:`planner_colours`, :func:`planner_markers`; the planners the tool ships have fixed ones) and, when
-a scenario has several ablation configs, one line style per config. Error bars are 95 % intervals of the
-mean from the ``cells`` table of :mod:`analysis.stats`: the t interval for throughput; the BCa bootstrap
-interval for the TTC exposures TET and TIT, which are non-negative and mostly zero, so that a t interval
-would reach below zero (t where the bootstrap is undefined, n < 3); the Wilson score interval for shares
-of runs (mission success). Points of different planners at one density are drawn side by side (shifted
-by 1.2 % of the density range) so that equal values do not hide each other. Densities are demand flows
-[veh/h/lane].
+Every figure shows one scenario and survives any grid: densities are categories on the x axis (one
+density or many sit evenly spaced, never at the edges), planners are drawn side by side within a density,
+panels per density wrap into rows of at most ``MAX_COLUMNS``, figures are ``MIN_WIDTH_IN`` to
+``MAX_WIDTH_IN`` wide and titles are short (the explanations are the report's captions);
+:func:`text_problems` checks that no text leaves its figure or runs into a title or label. Each planner
+has one colour and one marker everywhere (:func:`planner_colours`, :func:`planner_markers`) and, when a
+scenario has several ablation configs, one line style per config. Intervals are 95 % and clipped to the
+measure's physical range: Wilson for shares of runs, t for means. Figures are PNGs at ``DPI`` shown at
+``CSS_PX_PER_IN`` CSS pixels per inch (sharp on high-density screens).
 """
 
 from __future__ import annotations
 
 import io
+import json
+import math
 from collections.abc import Iterable, Sequence
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.text import Text
+from scipy import stats
 
 from analysis.load import STATUS_OK
 from analysis.measures import TTC_CAP_S, axis_label, prepare_values
@@ -42,11 +47,15 @@ _FIXED_MARKERS: dict[str, str] = {
 }
 _SPARE_MARKERS: tuple[str, ...] = ("X", "*", "h", "<", ">")
 _LINE_STYLES: tuple[str, ...] = ("-", "--", ":", "-.")
-_DODGE_SHARE = 0.012  # horizontal offset between planners, as a share of the density range (docstring: 1.2 %)
+_DODGE_WIDTH = 0.7  # share of the space between two density categories that the planners of one density use
+DPI = 200  # [px/in] of the embedded PNGs
+CSS_PX_PER_IN = 100  # [CSS px/in] size at which they are shown
+MIN_WIDTH_IN = 7.0  # [in] narrowest figure (700 CSS px)
+MAX_WIDTH_IN = 13.0  # [in] widest figure (1300 CSS px: fits a 1400 px window with the page margins)
+MAX_COLUMNS = 3  # panels per row
+PANEL_HEIGHT_IN = 3.4  # [in]
 FIGURE_MEASURES: tuple[str, ...] = (
-    "throughput_veh_h", "tet_3s_s", "tit_3s_s2", "min_ttc_s", "min_gap_m", "mission_success",
-    "max_lat_jerk_m_s3", "rms_lat_jerk_m_s3", "max_lat_acc_m_s2",
-)
+"throughput_veh_h", "mission_success")
 """Measures the figures need in the cell summary table."""
 
 
@@ -67,12 +76,53 @@ def planner_markers(planners: Iterable[str]) -> dict[str, str]:
     return _assign(planners, _FIXED_MARKERS, _SPARE_MARKERS, "o")
 
 
-def figure_png(figure: Figure, dpi: int = 100) -> bytes:
+def figure_png(figure: Figure, dpi: int = DPI) -> bytes:
     """The figure rendered to PNG bytes on an Agg canvas."""
     FigureCanvasAgg(figure)
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png", dpi=dpi)  # constrained layout already fits the margins
     return buffer.getvalue()
+
+
+def css_size(figure: Figure) -> tuple[int, int]:
+    """(width, height) [CSS px] at which the report shows ``figure``."""
+    width, height = figure.get_size_inches()
+    return round(width * CSS_PX_PER_IN), round(height * CSS_PX_PER_IN)
+
+
+def text_problems(figure: Figure, tolerance_px: float = 1.0) -> list[str]:
+    """Texts of ``figure`` that leave it, or titles/axis labels that overlap another text (empty if none).
+
+    Draws the figure at ``DPI`` and compares every visible, non-empty text's window extent with the figure.
+    """
+    canvas = FigureCanvasAgg(figure)
+    figure.set_dpi(DPI)
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    width, height = figure.bbox.width, figure.bbox.height
+    texts = [t for t in figure.findobj(Text) if t.get_visible() and t.get_text().strip() and t.get_figure() is not None]
+    boxes = [(t, t.get_window_extent(renderer)) for t in texts]
+    problems = []
+    for text, box in boxes:
+        if box.x0 < -tolerance_px or box.y0 < -tolerance_px or box.x1 > width + tolerance_px or box.y1 > height + tolerance_px:
+            problems.append(f"{text.get_text()!r} leaves the figure ({box.x0:.0f}..{box.x1:.0f} x {box.y0:.0f}..{box.y1:.0f} "
+                            f"of {width:.0f} x {height:.0f} px)")
+    headings = {id(t) for t in _headings(figure)}
+    for index, (text, box) in enumerate(boxes):
+        for other, other_box in boxes[index + 1:]:
+            if (id(text) in headings or id(other) in headings) and box.overlaps(other_box):
+                overlap_w = min(box.x1, other_box.x1) - max(box.x0, other_box.x0)
+                overlap_h = min(box.y1, other_box.y1) - max(box.y0, other_box.y0)
+                if overlap_w > tolerance_px and overlap_h > tolerance_px:
+                    problems.append(f"{text.get_text()!r} overlaps {other.get_text()!r}")
+    return problems
+
+
+def _headings(figure: Figure) -> list[Text]:
+    found: list[Text] = [figure._suptitle] if figure._suptitle is not None else []  # noqa: SLF001 (public in mpl >= 3.8 as get_suptitle text only)
+    for axis in figure.axes:
+        found += [axis.title, axis._left_title, axis._right_title, axis.xaxis.label, axis.yaxis.label]  # noqa: SLF001
+    return found
 
 
 def planner_series(frame: pd.DataFrame) -> list[tuple[str, str, str, pd.DataFrame]]:
@@ -91,75 +141,138 @@ def line_style(config: str, configs: Sequence[str]) -> str:
     return _LINE_STYLES[list(configs).index(config) % len(_LINE_STYLES)]
 
 
-def _new(columns: int, title: str, width: float = 5.0) -> tuple[Figure, list[Axes]]:
-    figure = Figure(figsize=(width * columns, 3.8), layout="constrained")
-    axes = list(np.atleast_1d(figure.subplots(1, columns)))
+def _grid(panels: int, title: str, panel_width_in: float = 4.3) -> tuple[Figure, list[Axes]]:
+    """A figure of ``panels`` panels in rows of at most ``MAX_COLUMNS``; unused cells are hidden."""
+    columns = min(max(panels, 1), MAX_COLUMNS)
+    rows = math.ceil(max(panels, 1) / columns)
+    width = min(MAX_WIDTH_IN, max(MIN_WIDTH_IN, panel_width_in * columns))
+    figure = Figure(figsize=(width, PANEL_HEIGHT_IN * rows + 0.4), layout="constrained")
+    axes = list(np.atleast_1d(figure.subplots(rows, columns, squeeze=False)).ravel())
+    for spare in axes[panels:]:
+        spare.set_visible(False)
     figure.suptitle(title)
-    return figure, axes
+    return figure, axes[:max(panels, 1)]
 
 
-def _density_lines(
-    axis: Axes, cells: pd.DataFrame, measure: str, colours: dict[str, str], interval: str = "t"
-) -> None:
-    """Mean of ``measure`` per planner vs density with error bars of the ``interval`` ("t", "bca" or "wilson").
+def _positions(densities: Sequence[float], index: int, count: int) -> dict[float, float]:
+    """x position of series ``index`` of ``count`` at every density category."""
+    step = _DODGE_WIDTH / max(count, 1)
+    offset = (index - (count - 1) / 2) * step
+    return {float(density): position + offset for position, density in enumerate(densities)}
 
-    "bca" falls back to the t interval in cells without a bootstrap interval (n < 3).
-    """
+
+def _density_axis(axis: Axes, densities: Sequence[float]) -> None:
+    axis.set_xticks(range(len(densities)), [f"{d:g}" for d in densities])
+    axis.set_xlim(-0.6, len(densities) - 0.4)
+    axis.set_xlabel(DENSITY_LABEL)
+    axis.grid(alpha=0.3)
+
+
+def _errorbars(axis: Axes, x: np.ndarray, mean: np.ndarray, low: np.ndarray, high: np.ndarray, bounds: tuple[float, float],
+               **style: object) -> None:
+    """Points with error bars, the interval clipped to ``bounds`` (physical range of the measure)."""
+    low = np.clip(np.where(np.isnan(low), mean, low), *bounds)
+    high = np.clip(np.where(np.isnan(high), mean, high), *bounds)
+    errors = np.nan_to_num(np.vstack([np.maximum(mean - low, 0.0), np.maximum(high - mean, 0.0)]))
+    axis.errorbar(x, mean, yerr=errors, markersize=5, capsize=3, linewidth=1.4, **style)
+
+
+def _density_lines(axis: Axes, cells: pd.DataFrame, measure: str, colours: dict[str, str], interval: str = "t",
+                   bounds: tuple[float, float] = (-math.inf, math.inf), scale: float = 1.0) -> None:
+    """Mean of ``measure`` per planner vs density with ``interval`` ("t" or "wilson") error bars."""
     rows = cells[cells["measure"] == measure]
     configs = sorted(rows["config"].unique())
     series_list = planner_series(rows)
     markers = planner_markers(rows["planner"])
-    densities = np.sort(rows["density_veh_h_lane"].unique().astype(float))
-    span = float(densities[-1] - densities[0]) if densities.size > 1 else max(float(densities[0]), 1.0)
+    densities = sorted(float(d) for d in rows["density_veh_h_lane"].unique())
     for index, (planner, config, label, series) in enumerate(series_list):
         series = series.sort_values("density_veh_h_lane")
-        offset = (index - (len(series_list) - 1) / 2) * _DODGE_SHARE * span
-        x = series["density_veh_h_lane"].to_numpy(float) + offset
+        where = _positions(densities, index, len(series_list))
+        x = np.array([where[float(d)] for d in series["density_veh_h_lane"]])
         mean = series["mean"].to_numpy(float)
-        low, high = (series[f"ci_{interval}_low"].to_numpy(float), series[f"ci_{interval}_high"].to_numpy(float))
-        if interval == "bca":
-            missing = np.isnan(low) | np.isnan(high)
-            low = np.where(missing, series["ci_t_low"].to_numpy(float), low)
-            high = np.where(missing, series["ci_t_high"].to_numpy(float), high)
-        errors = np.nan_to_num(np.vstack([mean - low, high - mean]))
-        axis.errorbar(x, mean, yerr=errors, marker=markers[planner], markersize=5, capsize=3, linewidth=1.4,
-                      color=colours[planner], linestyle=line_style(config, configs), label=label)
-    axis.set_xticks(densities)
-    axis.set_xlabel(DENSITY_LABEL)
+        low, high = series[f"ci_{interval}_low"].to_numpy(float), series[f"ci_{interval}_high"].to_numpy(float)
+        _errorbars(axis, x, mean * scale, low * scale, high * scale, bounds, marker=markers[planner],
+                   color=colours[planner], linestyle=line_style(config, configs), label=label)
+    _density_axis(axis, densities)
     axis.set_ylabel(axis_label(measure))
-    axis.grid(alpha=0.3)
 
 
-def throughput_figure(cells: pd.DataFrame, runs: pd.DataFrame, colours: dict[str, str]) -> Figure:
-    """Downstream throughput vs demand (mean with 95 % t CI error bars) and the served = demanded line.
-
-    The served = demanded line is the demanded flow of the runs, ``demanded * 3600 / sim_s`` [veh/h]
-    averaged over the ok runs at each density.
+def throughput_figure(cells: pd.DataFrame, runs: pd.DataFrame, colours: dict[str, str], lanes: int | None = None) -> Figure:
+    """Downstream throughput vs demand: total of all lanes (left axis) and per lane (right axis, total /
+    ``lanes`` when the number of detector lanes is known), mean with 95 % t CI clipped at 0, and the
+    demanded flow of the runs (``demanded * 3600 / sim_s`` [veh/h] averaged over the ok runs at each density).
     """
-    figure, (axis,) = _new(1, "Downstream throughput vs demand (mean, 95 % t CI)", width=7.0)
+    figure, (axis,) = _grid(1, "Downstream throughput vs demand")
     ok = runs[runs["status"] == STATUS_OK]
     demand = (ok["demanded"] * 3600.0 / ok["sim_s"]).groupby(ok["density_veh_h_lane"]).mean().sort_index()
-    axis.plot(demand.index, demand.to_numpy(), color="black", linestyle="--", linewidth=1, label="served = demanded")
-    _density_lines(axis, cells, "throughput_veh_h", colours)
-    axis.legend(fontsize="small")
+    axis.plot(range(len(demand)), demand.to_numpy(), color="black", linestyle="--", linewidth=1, marker="_",
+              markersize=14, label="demanded (inserted) flow")
+    _density_lines(axis, cells, "throughput_veh_h", colours, bounds=(0.0, math.inf))
+    axis.set_ylabel("throughput, all lanes [veh/h]")
+    axis.set_ylim(bottom=0)
+    if lanes:
+        secondary = axis.secondary_yaxis("right", functions=(lambda v: v / lanes, lambda v: v * lanes))
+        secondary.set_ylabel(f"per lane (÷ {lanes} lanes) [veh/h/lane]")
+    axis.legend(fontsize="small", loc="upper left")
     return figure
 
 
-def exposure_figure(cells: pd.DataFrame, colours: dict[str, str]) -> Figure:
-    """TET and TIT at tau = 3 s vs demand (mean with 95 % BCa bootstrap error bars)."""
-    figure, axes = _new(2, "Time-to-collision exposure below 3 s vs demand (mean per run, 95 % BCa bootstrap CI)", width=5.5)
-    for axis, measure in zip(axes, ("tet_3s_s", "tit_3s_s2")):
-        _density_lines(axis, cells, measure, colours, interval="bca")
+def exposure_figure(runs: pd.DataFrame, colours: dict[str, str]) -> Figure:
+    """TTC exposure below 3 s vs demand, zero-inflated: the share of ok runs with any TET@3s (95 % Wilson CI)
+    and the mean TET@3s over the exposed runs, with every exposed run as a point."""
+    figure, axes = _grid(2, "Time with TTC below 3 s vs demand")
+    ok = runs[runs["status"] == STATUS_OK]
+    densities = sorted(float(d) for d in ok["density_veh_h_lane"].unique())
+    series_list = planner_series(ok)
+    markers = planner_markers(ok["planner"])
+    configs = sorted(ok["config"].unique())
+    any_exposure = False
+    for index, (planner, config, label, rows) in enumerate(series_list):
+        where = _positions(densities, index, len(series_list))
+        style = dict(marker=markers[planner], color=colours[planner], linestyle=line_style(config, configs))
+        x, share, low, high, exposed_x, exposed_mean = [], [], [], [], [], []
+        for density, cell in rows.groupby("density_veh_h_lane", sort=True):
+            values = cell["tet_3s_s"].to_numpy(float)
+            values = values[np.isfinite(values)]
+            if values.size == 0:
+                continue
+            exposed = values[values > 0]
+            interval = stats.binomtest(int(exposed.size), int(values.size)).proportion_ci(method="wilson")
+            x.append(where[float(density)])
+            share.append(exposed.size / values.size)
+            low.append(float(interval.low))
+            high.append(float(interval.high))
+            if exposed.size:
+                any_exposure = True
+                exposed_x.append(where[float(density)])
+                exposed_mean.append(float(exposed.mean()))
+                axes[1].plot(np.full(exposed.size, where[float(density)]), exposed, linestyle="none",
+                             marker=markers[planner], markersize=3, alpha=0.35, color=colours[planner])
+        if x:
+            _errorbars(axes[0], np.array(x), np.array(share), np.array(low), np.array(high), (0.0, 1.0), label=label,
+                       **style)
+        if exposed_mean:
+            axes[1].plot(exposed_x, exposed_mean, markersize=6, linewidth=1.4, label=label, **style)
+    for axis in axes:
+        _density_axis(axis, densities)
+    axes[0].set_ylabel("share of runs with TET@3s > 0")
+    axes[0].set_ylim(-0.03, 1.03)
+    axes[1].set_ylabel("TET@3s of exposed runs [s]")
+    axes[1].set_ylim(bottom=0)
+    if not any_exposure:
+        axes[1].set_ylim(0, 1)
+        axes[1].text(0.5, 0.5, "no run had TTC below 3 s", transform=axes[1].transAxes, ha="center", va="center")
     axes[0].legend(fontsize="small")
     return figure
 
 
 def mission_success_figure(cells: pd.DataFrame, colours: dict[str, str]) -> Figure:
     """Share of runs whose mission succeeded vs demand (with 95 % Wilson score intervals)."""
-    figure, (axis,) = _new(1, "Mission success vs demand (share of runs, 95 % Wilson CI)", width=7.0)
-    _density_lines(axis, cells, "mission_success", colours, interval="wilson")
-    axis.set_ylim(-0.05, 1.05)
-    axis.legend(fontsize="small")
+    figure, (axis,) = _grid(1, "Mission success vs demand")
+    _density_lines(axis, cells, "mission_success", colours, interval="wilson", bounds=(0.0, 1.0))
+    axis.set_ylabel("share of runs that accomplished the mission")
+    axis.set_ylim(-0.03, 1.03)
+    axis.legend(fontsize="small", loc="lower left")
     return figure
 
 
@@ -171,8 +284,7 @@ def ttc_ecdf_figure(runs: pd.DataFrame, colours: dict[str, str]) -> Figure:
     """
     ok = runs[runs["status"] == STATUS_OK]
     densities = sorted(ok["density_veh_h_lane"].unique())
-    title = f"ECDF of per-run min TTC (runs with min TTC ≥ {TTC_CAP_S:g} s, incl. no conflict, drawn at {TTC_CAP_S:g} s)"
-    figure, axes = _new(max(1, len(densities)), title, width=4.2)
+    figure, axes = _grid(len(densities), "Per-run minimum TTC: cumulative share of runs")
     for axis, density in zip(axes, densities):
         at_density = ok[ok["density_veh_h_lane"] == density]
         configs = sorted(at_density["config"].unique())
@@ -192,11 +304,11 @@ def ttc_ecdf_figure(runs: pd.DataFrame, colours: dict[str, str]) -> Figure:
         if all_capped:
             axis.text(TTC_CAP_S / 2, 0.5, f"every run: min TTC ≥ {TTC_CAP_S:g} s", ha="center", va="center")
         axis.set_title(f"{density:g} veh/h/lane")
-        axis.set_xlabel(axis_label("min_ttc_s"))
+        axis.set_xlabel(f"{axis_label('min_ttc_s')} (≥ {TTC_CAP_S:g} s drawn at {TTC_CAP_S:g})")
         axis.set_xlim(0, TTC_CAP_S * 1.02)
         axis.set_ylim(-0.02, 1.02)
+        axis.set_ylabel("share of runs with min TTC ≤ x")
         axis.grid(alpha=0.3)
-    axes[0].set_ylabel("share of runs with min TTC ≤ x")
     axes[0].legend(fontsize="small", loc="upper left")
     return figure
 
@@ -204,64 +316,91 @@ def ttc_ecdf_figure(runs: pd.DataFrame, colours: dict[str, str]) -> Figure:
 _LOG_SCALE_RATIO = 30.0  # comfort panels switch to a log axis when max / min of the values exceeds this
 
 
-def _boxes(axis: Axes, frame: pd.DataFrame, measure: str, colours: dict[str, str]) -> np.ndarray:
-    """Box plot of ``measure`` per planner (x config); returns all plotted values."""
+def _boxes_by_density(axis: Axes, frame: pd.DataFrame, measure: str, colours: dict[str, str]) -> np.ndarray:
+    """Box plots of ``measure`` per density (categories) and planner (side by side); every run a point."""
+    densities = sorted(float(d) for d in frame["density_veh_h_lane"].unique())
     series = planner_series(frame)
-    data, labels, faces = [], [], []
-    for planner, _config, label, rows in series:
-        prepared = prepare_values(measure, rows[measure].to_numpy(float))
-        data.append(prepared.values[prepared.usable])
-        labels.append(label)
-        faces.append(colours[planner])
-    boxes = axis.boxplot(data, tick_labels=labels, patch_artist=True, medianprops=dict(color="black"))
-    for patch, face in zip(boxes["boxes"], faces):
-        patch.set_facecolor(face)
-        patch.set_alpha(0.6)
-    axis.set_xlabel("planner")
+    width = _DODGE_WIDTH / max(len(series), 1) * 0.85
+    values_all = []
+    for index, (planner, _config, label, rows) in enumerate(series):
+        where = _positions(densities, index, len(series))
+        data, positions = [], []
+        for density in densities:
+            prepared = prepare_values(measure, rows[rows["density_veh_h_lane"] == density][measure].to_numpy(float))
+            values = prepared.values[prepared.usable]
+            if values.size:
+                data.append(values)
+                positions.append(where[density])
+        if not data:
+            continue
+        boxes = axis.boxplot(data, positions=positions, widths=width, patch_artist=True, manage_ticks=False,
+                             showfliers=False, medianprops=dict(color="black"))
+        for patch in boxes["boxes"]:
+            patch.set_facecolor(colours[planner])
+            patch.set_alpha(0.45)
+        for position, values in zip(positions, data):
+            axis.plot(np.full(values.size, position), values, linestyle="none", marker="o", markersize=2.5,
+                      color=colours[planner], alpha=0.8)
+        axis.plot([], [], linestyle="none", marker=planner_markers(frame["planner"])[planner], markersize=7,
+                  color=colours[planner], alpha=0.6, label=label)
+        values_all.extend(data)
+    _density_axis(axis, densities)
     axis.set_ylabel(axis_label(measure))
-    axis.tick_params(axis="x", labelrotation=20)
     axis.grid(alpha=0.3, axis="y")
-    return np.concatenate(data) if data else np.array([])
+    return np.concatenate(values_all) if values_all else np.array([])
 
 
 def gap_figure(runs: pd.DataFrame, colours: dict[str, str]) -> Figure:
-    """Distribution of the per-run minimum gap per planner, one panel per density (< 0: bodies overlap)."""
+    """Distribution of the per-run minimum gap per planner and density (< 0: lane-frame extents overlap)."""
     ok = runs[runs["status"] == STATUS_OK]
-    densities = sorted(ok["density_veh_h_lane"].unique())
-    title = "Per-run minimum bumper-to-bumper gap to a laterally overlapping vehicle (< 0 m: bodies overlap)"
-    figure, axes = _new(max(1, len(densities)), title, width=4.2)
-    for axis, density in zip(axes, densities):
-        values = _boxes(axis, ok[ok["density_veh_h_lane"] == density], "min_gap_m", colours)
-        if values.size and values.min() < 0:
-            axis.axhline(0.0, color="#d62728", linewidth=1, linestyle=":")
-        axis.set_title(f"{density:g} veh/h/lane")
+    figure, (axis,) = _grid(1, "Per-run minimum gap to a laterally overlapping vehicle")
+    values = _boxes_by_density(axis, ok, "min_gap_m", colours)
+    if values.size and values.min() < 0:
+        axis.axhline(0.0, color="#d62728", linewidth=1, linestyle=":")
+    axis.legend(fontsize="small")
     return figure
 
 
 def comfort_figure(runs: pd.DataFrame, colours: dict[str, str]) -> Figure:
-    """Comfort of the executed ego path per planner, pooled over densities.
+    """Comfort of the executed ego path per planner and density, every run a point.
 
     A panel whose values are all positive and span more than ``_LOG_SCALE_RATIO`` (max / min) has a log
     axis, so that planners an order of magnitude apart both stay readable; its label says so.
     """
     ok = runs[runs["status"] == STATUS_OK]
     measures = ("max_lat_jerk_m_s3", "rms_lat_jerk_m_s3", "max_lat_acc_m_s2")
-    figure, axes = _new(len(measures), "Comfort of the executed ego path per planner (all densities pooled)", width=4.2)
+    figure, axes = _grid(len(measures), "Comfort of the executed ego path")
     for axis, measure in zip(axes, measures):
-        values = _boxes(axis, ok, measure, colours)
+        values = _boxes_by_density(axis, ok, measure, colours)
         if values.size and values.min() > 0 and values.max() / values.min() > _LOG_SCALE_RATIO:
             axis.set_yscale("log")
-            axis.set_ylabel(f"{axis_label(measure)}, log scale")
+            axis.set_ylabel(f"{axis_label(measure)}, log")
+    axes[0].legend(fontsize="small")
     return figure
 
 
-def scenario_figures(cells: pd.DataFrame, runs: pd.DataFrame, colours: dict[str, str]) -> dict[str, Figure]:
+def detector_lanes(results_dir: Path, runs: pd.DataFrame) -> int | None:
+    """Number of downstream detector lanes, from the ``loop_counts_end`` of the first ok run's ``run.json``
+    (None when no run folder has one)."""
+    for key in runs.loc[runs["status"] == STATUS_OK, "key"]:
+        path = Path(results_dir) / "runs" / str(key) / "run.json"
+        if path.is_file():
+            try:
+                counts = json.loads(path.read_text(encoding="utf-8")).get("loop_counts_end") or {}
+            except (OSError, ValueError):
+                return None
+            return len(counts) or None
+    return None
+
+
+def scenario_figures(cells: pd.DataFrame, runs: pd.DataFrame, colours: dict[str, str],
+                     lanes: int | None = None) -> dict[str, Figure]:
     """All report figures of one scenario's cells and runs, by title."""
     return {
-        "Throughput vs demand": throughput_figure(cells, runs, colours),
-        "TTC exposure vs demand": exposure_figure(cells, colours),
+        "Mission success vs demand": mission_success_figure(cells, colours),
+        "TTC exposure vs demand": exposure_figure(runs, colours),
         "ECDF of minimum TTC": ttc_ecdf_figure(runs, colours),
         "Minimum gap": gap_figure(runs, colours),
-        "Mission success vs demand": mission_success_figure(cells, colours),
+        "Throughput vs demand": throughput_figure(cells, runs, colours, lanes),
         "Comfort per planner": comfort_figure(runs, colours),
     }

@@ -26,7 +26,16 @@ table { border-collapse: collapse; font-size: 0.8em; }
 th, td { border: 1px solid #ccc; padding: 0.2em 0.4em; text-align: right; }
 th { background: #eee; } td.text { text-align: left; white-space: nowrap; }
 td.long { white-space: normal; min-width: 11em; }
-img { max-width: 100%; display: block; margin-bottom: 1em; }
+img { max-width: 100%; height: auto; display: block; margin-bottom: 0.3em; }
+figure { margin: 0 0 1.5em 0; } figcaption { max-width: 60em; font-size: 0.9em; color: #333; }
+.scope { color: #333; }
+.answer { border: 2px solid #4a7; background: #f4fbf6; padding: 0.2em 1em; margin: 0.5em 0 1em 0; }
+.answer h3 { margin: 0.5em 0 0.2em 0; font-size: 1.05em; } .answer ul { margin: 0.2em 0; }
+table.outcome td { vertical-align: top; } table.outcome tr.baseline td { background: #f3f3f3; }
+table.outcome tr.first td { border-top: 2px solid #888; }
+.cmp { font-size: 0.85em; color: #444; white-space: nowrap; }
+.legend { font-size: 0.9em; max-width: 70em; }
+details { margin: 0.5em 0; } summary { cursor: pointer; font-weight: bold; }
 li { margin-bottom: 0.4em; }
 dl.glossary { font-size: 0.85em; columns: 2; column-gap: 3em; }
 dl.glossary dt { font-family: monospace; font-weight: bold; } dl.glossary dd { margin: 0 0 0.3em 1.5em; }
@@ -54,9 +63,9 @@ PAIRED_GLOSSARY: dict[str, str] = {
     "rank_biserial": "matched-pairs rank-biserial correlation, +1: planner larger in every pair",
 }
 ADEQUACY_GLOSSARY: dict[str, str] = {
-    "rel_half_width": "half-width of the 95% t interval / |mean|",
-    "n_needed": "seeds for rel_half_width at or below the target, taking the SD as known (t quantiles)",
-    "n_needed_z": "the same with normal quantiles (a lower bound)",
+    "half_width": "half-width of the cell's 95% t interval now, in the unit of the measure",
+    "target": "the half-width aimed at (absolute, same unit)",
+    "seeds_needed": "seeds for a half-width at or below the target, taking the cell's SD as the true SD",
 }
 
 

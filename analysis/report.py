@@ -2,13 +2,15 @@
 
 ``build_report`` writes, in the folder of ``out_html``:
 
-* ``out_html``: sections Overview, Findings, Figures, Paired comparisons, Cell statistics, Replication
-  adequacy, Failed runs, Methods (PNG figures embedded as base64; no external assets);
+* ``out_html``: the answer first (per scenario: mission success, conflicts, efficiency, how sure), then the
+  sections Outcome summary, Failures, Figures, Methods and the collapsed Detailed tables (paired
+  comparisons, cell statistics, replication adequacy, every finding). Figures are embedded PNGs at
+  ``figures.DPI`` (no external assets); run folders are linked relative to the report;
 * ``summary.csv``: the cell statistics (one row per cell and measure), ``paired.csv``: the paired
-  comparisons, ``failed_runs.csv``: the failed runs;
-* ``summary.json``: all of the above plus the findings, the settings and, per scenario, the example runs of
-  the trace figure (``example_runs``: density, seed, run keys, whether their per-step tables were drawn).
-  Non-finite numbers are written as JSON ``null`` (NaN) or the strings ``"inf"`` / ``"-inf"``.
+  comparisons, ``outcome.csv``: the outcome summary, ``failed_runs.csv``: failed runs and failed missions;
+* ``summary.json``: all of the above plus the headline, the findings, the settings and, per scenario, the
+  example runs of the trace figure (``example_runs``). Non-finite numbers are written as JSON ``null``
+  (NaN) or the strings ``"inf"`` / ``"-inf"``.
 """
 
 from __future__ import annotations
@@ -24,41 +26,41 @@ from pathlib import Path
 import pandas as pd
 from matplotlib.figure import Figure
 
-from analysis import figures
-from analysis import findings as findings_module
-from analysis import measures as measure_catalogue
-from analysis import page
-from analysis import paired as paired_module
-from analysis import stats as stats_module
-from analysis import traces
+from analysis import figures, page, traces
+from analysis.adequacy import adequacy_table
 from analysis.errors import ReportError
+from analysis.failures import failure_table
 from analysis.findings import findings
+from analysis.headline import headline
 from analysis.load import load_results, require_measures, require_planner
 from analysis.measures import DEFAULT_MEASURES, axis_label
+from analysis.methods import FIGURE_CAPTIONS, methods_html
+from analysis.outcome import outcome_table
 from analysis.paired import paired_comparisons
 from analysis.stats import SummaryOptions, summarize_cells
+from analysis.summary_table import outcome_html
 
 __all__ = ["DEFAULT_MEASURES", "build_report", "json_value", "records"]
 
 _CELL_COLUMNS_SHOWN = (
-    "scenario", "density_veh_h_lane", "planner", "config", "n_runs", "n_failed", "n", "n_capped", "n_infinite",
-    "n_missing", "mean", "sd", "median", "ci_t_low", "ci_t_high", "ci_bca_low", "ci_bca_high", "bca_method",
-    "ci_wilson_low", "ci_wilson_high", "note",
+    "scenario", "density_veh_h_lane", "planner", "config", "note", "n_runs", "n_failed", "n", "n_capped",
+    "n_infinite", "n_missing", "mean", "sd", "median", "ci_t_low", "ci_t_high", "ci_bca_low", "ci_bca_high",
+    "ci_wilson_low", "ci_wilson_high",
 )
 _PAIRED_COLUMNS_SHOWN = (
-    "scenario", "density_veh_h_lane", "config", "planner", "n_pairs", "n_unmatched", "n_dropped", "mean_diff",
-    "ci_low", "ci_high", "p_t", "p_t_holm", "p_t_bh", "p_wilcoxon", "p_wilcoxon_holm", "p_wilcoxon_bh", "d_z",
-    "rank_biserial", "note",
+    "scenario", "density_veh_h_lane", "config", "planner", "note", "n_pairs", "n_unmatched", "n_dropped",
+    "mean_diff", "ci_low", "ci_high", "p_t", "p_t_holm", "p_t_bh", "p_wilcoxon", "p_wilcoxon_holm", "p_wilcoxon_bh",
+    "d_z", "rank_biserial",
 )
 _ADEQUACY_COLUMNS_SHOWN = (
-    "scenario", "density_veh_h_lane", "planner", "config", "measure", "n", "rel_half_width", "n_needed", "n_needed_z",
+    "scenario", "density_veh_h_lane", "planner", "config", "measure", "n", "sd", "half_width", "target", "seeds_needed",
 )
 _OPTIONAL_COLUMNS = ("ci_wilson_low", "ci_wilson_high", "n_capped", "n_infinite", "n_missing", "n_unmatched", "n_dropped")
 """Columns left out of a table when they are empty (NaN) or zero in all of its rows."""
+_P_COLUMNS = ("p_t", "p_t_holm", "p_t_bh", "p_wilcoxon", "p_wilcoxon_holm", "p_wilcoxon_bh", "d_z")
 _SECTIONS = (
-    ("overview", "Overview"), ("findings", "Findings"), ("figures", "Figures"),
-    ("paired-comparisons", "Paired comparisons"), ("cell-statistics", "Cell statistics"),
-    ("replication-adequacy", "Replication adequacy"), ("failed-runs", "Failed runs"), ("methods", "Methods"),
+    ("outcome", "Outcome summary"), ("failures", "Failures"), ("figures", "Figures"), ("methods", "Methods"),
+    ("details", "Detailed tables"),
 )
 
 
@@ -79,25 +81,12 @@ def records(frame: pd.DataFrame) -> list[dict[str, object]]:
     return [{column: json_value(value) for column, value in row.items()} for row in frame.to_dict("records")]
 
 
-def _methods(options: SummaryOptions, baseline: str, family_size: int) -> str:
-    items = [
-        f"Statistics use runs with status ok; failed runs are counted per cell and listed. Confidence level "
-        f"{options.confidence_level:.0%}; bootstrap: {options.n_resamples} resamples, BCa, fixed seed "
-        f"{options.random_seed}.",
-        measure_catalogue.__doc__ or "",
-        stats_module.__doc__ or "",
-        f"Paired comparisons against baseline {baseline!r}. " + (paired_module.__doc__ or ""),
-        f"Multiple comparisons: {paired_module.CORRECTION_METHODS}, family of {family_size} comparisons.",
-        findings_module.__doc__ or "",
-        figures.__doc__ or "",
-        traces.__doc__ or "",
-    ]
-    return "".join(page.prose_html(item) for item in items)
-
-
 def _image(title: str, figure: Figure) -> str:
-    encoded = base64.b64encode(figures.figure_png(figure)).decode("ascii")
-    return f'<img alt="{html.escape(title)}" src="data:image/png;base64,{encoded}">'
+    png = figures.figure_png(figure)
+    width, height = figures.css_size(figure)
+    encoded = base64.b64encode(png).decode("ascii")
+    return (f'<img alt="{html.escape(title)}" width="{width}" height="{height}" '
+            f'src="data:image/png;base64,{encoded}">')
 
 
 def _figures_html(cells: pd.DataFrame, runs: pd.DataFrame, results_dir: Path) -> tuple[str, dict[str, object]]:
@@ -109,13 +98,16 @@ def _figures_html(cells: pd.DataFrame, runs: pd.DataFrame, results_dir: Path) ->
         parts.append(f"<h3>Scenario {html.escape(scenario)}</h3>")
         scenario_cells = cells[cells["scenario"] == scenario]
         scenario_runs = runs[runs["scenario"] == scenario]
-        for title, figure in figures.scenario_figures(scenario_cells, scenario_runs, colours).items():
-            parts.append(f"<h4>{html.escape(title)}</h4>{_image(title, figure)}")
+        lanes = figures.detector_lanes(results_dir, scenario_runs)
+        for title, figure in figures.scenario_figures(scenario_cells, scenario_runs, colours, lanes).items():
+            caption = html.escape(FIGURE_CAPTIONS.get(title, ""))
+            parts.append(f"<figure><h4>{html.escape(title)}</h4>{_image(title, figure)}<figcaption>{caption}"
+                         f"</figcaption></figure>")
         example = traces.scenario_example(results_dir, scenario_runs, colours)
         title = "Example run: lateral offset, TTC and gap over time"
-        parts.append(f"<h4>{html.escape(title)}</h4><p>{html.escape(example.caption)}</p>")
-        if example.figure is not None:
-            parts.append(_image(title, example.figure))
+        image = _image(title, example.figure) if example.figure is not None else ""
+        parts.append(f"<figure><h4>{html.escape(title)}</h4>{image}<figcaption>{html.escape(example.caption)}"
+                     f"</figcaption></figure>")
         if example.choice is not None:
             examples[scenario] = {
                 "density_veh_h_lane": example.choice.density_veh_h_lane, "seed": example.choice.seed,
@@ -145,37 +137,32 @@ def build_report(
         raise ReportError(f"{out_path}: the report would overwrite the input table {results.source}; choose another folder")
     out_dir.mkdir(parents=True, exist_ok=True)
 
+    runs = results.runs
     summary_measures = tuple(dict.fromkeys((*requested, *figures.FIGURE_MEASURES)))
-    cells = summarize_cells(results.runs, summary_measures, options)
-    paired = paired_comparisons(results.runs, requested, baseline, options.confidence_level)
-    failed = results.failed
-    sentences = findings(cells[cells["measure"].isin(requested)], paired, failed, len(results.runs), runs=results.runs)
-    family_size = int(paired["family_size"].iloc[0]) if not paired.empty else 0
-    figures_html, examples = _figures_html(cells, results.runs, results.source.parent)
+    cells = summarize_cells(runs, summary_measures, options)
+    paired = paired_comparisons(runs, requested, baseline, options.confidence_level)
+    outcome = outcome_table(runs, baseline, confidence_level=options.confidence_level)
+    answers = headline(outcome)
+    failures = failure_table(runs, results.source.parent, out_dir)
+    sentences = findings(cells[cells["measure"].isin(requested)], paired, results.failed, len(runs), runs=runs)
+    figures_html, examples = _figures_html(cells, runs, results.source.parent)
 
     cells.to_csv(out_dir / "summary.csv", index=False)
     paired.to_csv(out_dir / "paired.csv", index=False)
-    failed.to_csv(out_dir / "failed_runs.csv", index=False)
+    outcome.to_csv(out_dir / "outcome.csv", index=False)
+    failures.to_csv(out_dir / "failed_runs.csv", index=False)
     document = {
-        "source": str(results.source),
-        "baseline": baseline,
-        "measures": list(requested),
-        "options": asdict(options),
-        "n_runs": len(results.runs),
-        "n_failed": len(failed),
-        "findings": sentences,
-        "cells": records(cells),
-        "paired": records(paired),
-        "failed_runs": records(failed),
-        "example_runs": examples,
+        "source": str(results.source), "baseline": baseline, "measures": list(requested), "options": asdict(options),
+        "n_runs": len(runs), "n_failed": len(results.failed), "n_failed_missions": int((failures["what"] == "mission failed").sum()),
+        "headline": answers, "findings": sentences, "outcome": records(outcome), "cells": records(cells),
+        "paired": records(paired), "failed_runs": records(failures), "example_runs": examples,
     }
     (out_dir / "summary.json").write_text(json.dumps(document, indent=1, allow_nan=False), encoding="utf-8")
 
-    runs = results.runs
-    body = _body(results.source, runs, failed, baseline, requested, cells, paired, sentences, options, family_size,
-                 figures_html)
+    body = _body(results.source, runs, failures, baseline, requested, cells, paired, outcome, answers, sentences,
+                 options, figures_html)
     document_html = (
-        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>Safety report</title>"
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>Safety report</title>"
         f"<style>{page.STYLE}</style></head><body>{body}</body></html>"
     )
     out_path.write_text(document_html, encoding="utf-8")
@@ -186,50 +173,120 @@ def _table(frame: pd.DataFrame, columns: Sequence[str], constant: Sequence[str])
     return page.html_table(frame, page.shown_columns(columns, constant, page.empty_columns(frame, _OPTIONAL_COLUMNS)))
 
 
+def _paired_shown(paired: pd.DataFrame) -> pd.DataFrame:
+    """The paired table as shown: no p-value or d_z for a difference that is the same in every pair."""
+    shown = paired.copy()
+    constant = shown["note"].astype(str).str.contains("all differences", regex=False)
+    for column in _P_COLUMNS:
+        shown[column] = shown[column].astype(object).where(~constant, "no test")
+    shown["note"] = shown["note"].astype(str).str.replace("all differences equal", "constant difference: no test")
+    return shown
+
+
+def _answers_html(answers: Sequence[dict[str, str]], failures: pd.DataFrame, n_runs: int) -> str:
+    """The first screen: per scenario (and config) the three answers, then the failure count."""
+    several = len({(a["scenario"], a["config"]) for a in answers}) > 1 or any(a["config"] != "default" for a in answers)
+    parts = []
+    for answer in answers:
+        config = f", config {html.escape(answer['config'])}" if several else ""
+        parts.append(
+            f"<h3>Scenario {html.escape(answer['scenario'])}{config} <small>({html.escape(answer['scope'])}; "
+            f"baseline {html.escape(answer['baseline'])})</small></h3><ul>"
+            f"<li><b>Mission success.</b> {html.escape(answer['mission'])}</li>"
+            f"<li><b>Conflicts (safety).</b> {html.escape(answer['conflicts'])}</li>"
+            f"<li><b>Efficiency.</b> {html.escape(answer['efficiency'])}</li></ul>"
+        )
+    missions = failures[failures["what"] == "mission failed"]
+    crashed = failures[failures["what"] == "run failed"]
+    endings = missions["ending"].replace("", "unknown").value_counts()
+    how = ", ".join(f"{count} {ending}" for ending, count in endings.items())
+    parts.append(
+        f"<p>{len(missions)} of {n_runs} runs did not accomplish the mission" + (f" ({how})" if len(missions) else "")
+        + f"; {len(crashed)} run(s) failed in the simulation. Each is listed with its reason under "
+        f"<a href='#failures'>Failures</a>.</p>"
+    )
+    return "<div class='answer'>" + "".join(parts) + "</div>"
+
+
+def _failures_html(failures: pd.DataFrame) -> str:
+    if failures.empty:
+        return "<p>Every run ran and accomplished its mission.</p>"
+    rows = []
+    for _, row in failures.iterrows():
+        folder = html.escape(str(row["folder"]))
+        rows.append(
+            f"<tr><td class='text'>{html.escape(row['what'])}</td><td class='text'>{html.escape(row['scenario'])}</td>"
+            f"<td>{row['density_veh_h_lane']:g}</td><td class='text'>{html.escape(row['planner'])}</td>"
+            f"<td class='text'>{html.escape(row['config'])}</td><td>{int(row['seed'])}</td>"
+            f"<td class='text long'>{html.escape(row['reason'])}</td>"
+            f"<td class='text'><a href='{folder}/'>{html.escape(row['key'])}</a></td>"
+            f"<td class='text long'><code>{html.escape(row['animate'])}</code></td></tr>"
+        )
+    head = ("<tr><th>what</th><th>scenario</th><th>demand<br>veh/h/lane</th><th>planner</th><th>config</th>"
+            "<th>seed</th><th>reason (from the controller's per-step log)</th><th>run folder</th><th>replay</th></tr>")
+    return f"<div class='scroll'><table class='failures'>{head}{''.join(rows)}</table></div>"
+
+
+def _details(title: str, content: str) -> str:
+    return f"<details><summary>{html.escape(title)}</summary>{content}</details>"
+
+
 def _body(
-    source: Path, runs: pd.DataFrame, failed: pd.DataFrame, baseline: str, requested: Sequence[str],
-    cells: pd.DataFrame, paired: pd.DataFrame, sentences: Sequence[str], options: SummaryOptions, family_size: int,
-    figures_html: str,
+    source: Path, runs: pd.DataFrame, failures: pd.DataFrame, baseline: str, requested: Sequence[str],
+    cells: pd.DataFrame, paired: pd.DataFrame, outcome: pd.DataFrame, answers: Sequence[dict[str, str]],
+    sentences: Sequence[str], options: SummaryOptions, figures_html: str,
 ) -> str:
-    """The HTML body: the sections of ``_SECTIONS`` in order."""
+    """The HTML body: the answers, then the sections of ``_SECTIONS`` in order."""
     scenarios = sorted(runs["scenario"].unique())
     configs = sorted(runs["config"].unique())
     constant = [name for name, values in (("scenario", scenarios), ("config", configs)) if len(values) == 1]
     every_row = "; ".join(f"{name} {html.escape(str(runs[name].iloc[0]))}" for name in constant)
     every_row_note = f"<p>Every row: {every_row}.</p>" if constant else ""
     overview = (
-        f"<p>Source: {html.escape(str(source))}. {len(runs)} runs ({len(failed)} failed); scenarios: "
-        f"{html.escape(', '.join(scenarios))}; planners: {html.escape(', '.join(sorted(runs['planner'].unique())))}; "
-        f"configs: {html.escape(', '.join(configs))}; densities: "
-        f"{', '.join(f'{d:g}' for d in sorted(runs['density_veh_h_lane'].unique()))} veh/h/lane; "
-        f"{runs['seed'].nunique()} seeds. Baseline of the paired comparisons: {html.escape(baseline)}. Every number "
-        f"below is in summary.json / summary.csv / paired.csv beside this file.</p>"
+        f"<p class='scope'>{len(runs)} runs of {html.escape(', '.join(scenarios))}: planners "
+        f"{html.escape(', '.join(sorted(runs['planner'].unique())))}"
+        + (f", configs {html.escape(', '.join(configs))}" if len(configs) > 1 else "")
+        + f"; demand {', '.join(f'{d:g}' for d in sorted(runs['density_veh_h_lane'].unique()))} veh/h/lane; "
+        f"{runs['seed'].nunique()} seed(s). Source: {html.escape(str(source))}.</p>"
+    )
+    legend = ("<p class='legend'>Each cell: the planner's value and 95% CI; below it, against the baseline "
+              "(first row of each demand): the baseline's value, the paired difference Δ (planner − baseline) "
+              "with its 95% CI and the Benjamini-Hochberg-adjusted p. <b>★</b> significant after correction "
+              "(p<sub>BH</sub> &lt; 0.05); <b>≡</b> the same difference in every pair (no test). Hover a "
+              "difference for its test.</p>")
+    outcome_sections = "".join(
+        (f"<h3>Scenario {html.escape(scenario)}" + (f", config {html.escape(config)}" if len(configs) > 1 else "")
+         + "</h3>" + outcome_html(outcome, scenario, config))
+        for scenario, config in outcome[["scenario", "config"]].drop_duplicates().itertuples(index=False)
     )
     cell_sections = "".join(
-        f"<h3>{html.escape(axis_label(measure))}</h3>"
+        f"<h4>{html.escape(axis_label(measure))}</h4>"
         + _table(cells[cells["measure"] == measure], _CELL_COLUMNS_SHOWN, constant)
         for measure in requested
     )
+    shown_paired = _paired_shown(paired) if not paired.empty else paired
     paired_sections = "".join(
-        f"<h3>{html.escape(axis_label(measure))}: planner − {html.escape(baseline)}</h3>"
-        + _table(paired[paired["measure"] == measure], _PAIRED_COLUMNS_SHOWN, constant)
+        f"<h4>{html.escape(axis_label(measure))}: planner − {html.escape(baseline)}</h4>"
+        + _table(shown_paired[shown_paired["measure"] == measure], _PAIRED_COLUMNS_SHOWN, constant)
         for measure in (requested if not paired.empty else ())
     )
+    adequacy = adequacy_table(cells[cells["measure"].isin(requested)])
+    details = "".join((
+        _details("Every finding as a sentence", "<ul>" + "".join(f"<li>{html.escape(s)}</li>" for s in sentences) + "</ul>"),
+        _details(f"Paired comparisons against {baseline} (all requested measures)",
+                 every_row_note + page.glossary(page.PAIRED_GLOSSARY) + (paired_sections or "<p>(none)</p>")),
+        _details("Cell statistics", every_row_note + page.glossary(page.CELL_GLOSSARY) + cell_sections),
+        _details("Replication adequacy (continuous measures)",
+                 every_row_note + page.glossary(page.ADEQUACY_GLOSSARY)
+                 + _table(adequacy, _ADEQUACY_COLUMNS_SHOWN, constant)),
+    ))
     contents = {
-        "overview": overview,
-        "findings": "<ul>" + "".join(f"<li>{html.escape(s)}</li>" for s in sentences) + "</ul>",
+        "outcome": legend + outcome_sections,
+        "failures": _failures_html(failures),
         "figures": figures_html,
-        "paired-comparisons": (every_row_note + page.glossary(page.PAIRED_GLOSSARY) + paired_sections)
-        if paired_sections else "<p>(none)</p>",
-        "cell-statistics": every_row_note + page.glossary(page.CELL_GLOSSARY) + cell_sections,
-        "replication-adequacy": (
-            f"<p>Target relative 95% CI half-width: {options.precision:.0%}.</p>" + every_row_note
-            + page.glossary(page.ADEQUACY_GLOSSARY)
-            + _table(cells[cells["measure"].isin(requested)], _ADEQUACY_COLUMNS_SHOWN, constant)
-        ),
-        "failed-runs": page.html_table(failed, list(failed.columns)),
-        "methods": _methods(options, baseline, family_size),
+        "methods": methods_html(runs, baseline, options.confidence_level, options.n_resamples),
+        "details": details,
     }
     navigation = "<nav>" + "".join(f"<a href='#{key}'>{title}</a>" for key, title in _SECTIONS) + "</nav>"
     sections = "".join(f"<h2 id='{key}'>{title}</h2>{contents[key]}" for key, title in _SECTIONS)
-    return f"<h1>Safety report</h1>{navigation}{sections}"
+    return f"<h1>Safety report</h1>{overview}{_answers_html(answers, failures, len(runs))}{navigation}{sections}"

@@ -32,8 +32,7 @@ SPEC = SyntheticSpec(
 )
 MEASURES = ("tet_3s_s", "min_ttc_s", "mission_success")
 OPTIONS = SummaryOptions(n_resamples=999)
-SECTIONS = ("overview", "findings", "methods", "failed-runs", "cell-statistics", "paired-comparisons",
-            "replication-adequacy", "figures")
+SECTIONS = ("outcome", "failures", "figures", "methods", "details")
 
 
 @pytest.fixture(scope="module")
@@ -61,8 +60,9 @@ def test_report_is_self_contained_with_every_section(report: tuple[Path, Path]) 
         assert f"id='{section}'" in page
     assert len(re.findall(r'src="data:image/png;base64,', page)) == 6  # no per-step tables: no example figure
     assert "No example traces: the results folder has no per-step tables of these runs" in page
-    assert not re.search(r'(src|href)="(?!data:)', page)
+    assert not re.search(r'src="(?!data:)', page)  # no external asset; run folders are linked (href)
     assert "SimulationError: synthetic failure" in page
+    assert page.index("class='answer'") < page.index("id='outcome'")  # the answer comes first
 
 
 def test_summary_json_equals_recomputed_statistics(report: tuple[Path, Path]) -> None:
@@ -82,7 +82,9 @@ def test_summary_json_equals_recomputed_statistics(report: tuple[Path, Path]) ->
     for column in ("mean_diff", "ci_low", "ci_high", "p_t", "p_t_holm", "p_wilcoxon_bh", "d_z", "n_unmatched"):
         np.testing.assert_array_equal(paired[column].to_numpy(float), json_paired[column].map(_from_json).to_numpy(float))
     assert document["n_failed"] == 1
-    assert [row["seed"] for row in document["failed_runs"]] == [3]
+    assert [row["seed"] for row in document["failed_runs"] if row["what"] == "run failed"] == [3]
+    failed_missions = [row for row in document["failed_runs"] if row["what"] == "mission failed"]
+    assert len(failed_missions) == int((runs["status"].eq("ok") & runs["mission_success"].lt(0.5)).sum())
     csv_cells = pd.read_csv(html_path.parent / "summary.csv")
     np.testing.assert_allclose(csv_cells["mean"].to_numpy(float), json_cells["mean"].map(_from_json).to_numpy(float), rtol=1e-12)
 
@@ -118,13 +120,13 @@ def test_served_equals_demanded_line_and_labels_with_units() -> None:
     cells = summarize_cells(runs, ("throughput_veh_h", "tet_3s_s", "tit_3s_s2"), OPTIONS)
     colours = planner_colours(runs["planner"])
     axis = throughput_figure(cells, runs, colours).axes[0]
-    served = next(line for line in axis.get_lines() if line.get_label() == "served = demanded")
+    served = next(line for line in axis.get_lines() if line.get_label() == "demanded (inserted) flow")
     ok = runs[runs["status"] == "ok"]
     expected = (ok["demanded"] * 3600 / ok["sim_s"]).groupby(ok["density_veh_h_lane"]).mean()
     np.testing.assert_allclose(served.get_ydata(), expected.to_numpy())
-    assert axis.get_xlabel() == "demand [veh/h/lane]" and axis.get_ylabel() == "throughput [veh/h]"
-    labels = [a.get_ylabel() for a in exposure_figure(cells, colours).axes]
-    assert labels == ["TET@3s [s]", "TIT@3s [s²]"]
+    assert axis.get_xlabel() == "demand [veh/h/lane]" and axis.get_ylabel() == "throughput, all lanes [veh/h]"
+    labels = [a.get_ylabel() for a in exposure_figure(runs, colours).axes]
+    assert labels == ["share of runs with TET@3s > 0", "TET@3s of exposed runs [s]"]
 
 
 def test_planner_colours_are_stable_and_distinct() -> None:
@@ -259,6 +261,6 @@ def test_every_figure_uses_the_planner_colours_and_unit_labels() -> None:
         assert figure.axes[0].get_ylabel(), title
         labels = [axis.get_ylabel() for axis in figure.axes] + [axis.get_xlabel() for axis in figure.axes]
         assert any("[" in label for label in labels), title  # every figure states units
-    exposure = exposure_figure(cells, colours)
-    assert [axis.get_ylabel() for axis in exposure.axes] == ["TET@3s [s]", "TIT@3s [s²]"]
+    exposure = exposure_figure(runs, colours)
+    assert [axis.get_ylabel() for axis in exposure.axes] == ["share of runs with TET@3s > 0", "TET@3s of exposed runs [s]"]
     assert all(axis.get_xlabel() == "demand [veh/h/lane]" for axis in exposure.axes)

@@ -1,0 +1,98 @@
+"""The report's Methods section and the figure captions, written for the reader of the report (what was
+simulated, what each measure means, which tests and why); implementation notes stay in the docstrings."""
+
+from __future__ import annotations
+
+import html
+
+import pandas as pd
+
+from analysis.adequacy import ABSOLUTE_PRECISION
+from analysis.measures import TTC_CAP_S, axis_label
+
+MEASURES_DOC = "docs/measures.md"  # measure definitions (relative to the repository root)
+
+WHY_TTC_ZERO = (
+    "A minimum TTC of 0 s or a negative minimum gap does not mean a crash (collisions are counted "
+    "separately, by SUMO). TTC and gap are computed in the ego's lane frame from the vehicles' centres "
+    "± half their width. A car merging diagonally beside a stopped or slow ego has a lane-frame extent "
+    "that overlaps the ego's before the bodies touch, so its bumper gap is ≤ 0 and its car-following "
+    "TTC 0 while the two cars are side by side. Read such runs in the failures table or replay them "
+    "with cosim animate."
+)
+
+
+def _paragraphs(*texts: str) -> str:
+    return "".join(f"<p>{html.escape(text)}</p>" for text in texts)
+
+
+def methods_html(runs: pd.DataFrame, baseline: str, confidence_level: float, n_resamples: int) -> str:
+    """The Methods section."""
+    densities = ", ".join(f"{d:g}" for d in sorted(runs["density_veh_h_lane"].unique()))
+    seeds = runs.groupby(["scenario", "density_veh_h_lane", "planner", "config"])["seed"].nunique()
+    seed_text = f"{seeds.min()}" if seeds.min() == seeds.max() else f"{seeds.min()} to {seeds.max()}"
+    precision = "; ".join(f"{axis_label(m)} ±{p:g}" for m, p in ABSOLUTE_PRECISION.items())
+    simulated = (
+        f"What was simulated: closed-loop SUMO runs of scenario(s) {', '.join(sorted(runs['scenario'].unique()))}: "
+        f"one controlled ego vehicle with a lateral planner ({', '.join(sorted(runs['planner'].unique()))}; "
+        f"'sumo' is SUMO's own lane-change model) among human-driven vehicles (HDVs) at demand flows of "
+        f"{densities} veh/h/lane, {seed_text} seeds per cell. A seed fixes the traffic SUMO inserts, so runs of "
+        f"different planners with the same density and seed see the same traffic until the ego's behaviour "
+        f"changes it: they are compared as pairs. Runs whose simulation failed are counted and listed and left "
+        f"out of all statistics."
+    )
+    measures = (
+        f"Measures (definitions: {MEASURES_DOC} in the cosim repository): mission success = the ego accomplished "
+        f"its mission (for a merge: left the ending lane and settled in a through lane) before the run ended; "
+        f"collisions = vehicle pairs SUMO reports or whose footprints overlap; TET@3s = time the ego's time-to-collision (TTC) was below 3 s, TIT@3s "
+        f"= the integral of (3 s − TTC) over that time; min TTC = the smallest TTC of the run, capped at "
+        f"{TTC_CAP_S:g} s (no conflict counts as {TTC_CAP_S:g} s); HDV emergency brakes = episodes in which a human-driven "
+        f"vehicle near the ego brakes harder than the emergency threshold; ego time loss = the time the ego lost "
+        f"by driving below its free speed; throughput = vehicles crossing the downstream detectors of all lanes per hour."
+    )
+    statistics = (
+        f"Statistics fit the measure. Shares of runs (mission success, runs with a collision) have {confidence_level:.0%} "
+        f"Wilson score intervals; a planner is compared with the baseline ({baseline}) by the difference of paired "
+        f"shares (Newcombe's interval) and the exact McNemar test, which uses only the seeds where the two "
+        f"outcomes differ. Exposure measures (TET, TIT, emergency brakes) are zero in most runs: they are "
+        f"summarised as the share of runs with any exposure (Wilson interval) plus the mean over the exposed runs, "
+        f"and compared by the paired mean difference (t interval) and the Wilcoxon signed-rank test, which does not "
+        f"assume normal differences. Continuous measures have the mean with a t interval clipped to the physical "
+        f"range and the paired t test. A difference that is the same in every pair is shown as constant (≡), with "
+        f"no p-value: a test needs variation."
+    )
+    correction = (
+        "Multiple comparisons: the outcome summary's p-values are corrected with Benjamini-Hochberg "
+        "(scipy.stats.false_discovery_control), controlling the expected share of false discoveries at 5 % "
+        "within two families: the comparisons pooled over densities (the answers at the top) and those per "
+        "density. ★ marks a BH-adjusted p below 0.05. Intervals are per comparison (not adjusted), so an interval "
+        "that excludes 0 next to a non-significant adjusted p is expected. The detailed paired tables also give "
+        "Holm-adjusted (family-wise) p-values."
+    )
+    adequacy = (
+        f"Replication adequacy is given for continuous measures only, as the seeds a cell needs for a "
+        f"{confidence_level:.0%} CI half-width of: {precision}. Shares and exposure measures have none: their "
+        f"precision is that of a share (e.g. ±10 percentage points needs about 100 runs near 50 %)."
+    )
+    bootstrap = (
+        f"The detailed cell statistics add BCa bootstrap intervals ({n_resamples} resamples, fixed seed, so the "
+        f"same data give the same interval)."
+    )
+    return _paragraphs(simulated, measures, statistics, correction, adequacy, bootstrap, WHY_TTC_ZERO)
+
+
+FIGURE_CAPTIONS: dict[str, str] = {
+    "Mission success vs demand": "Share of runs that accomplished the mission, with 95 % Wilson intervals "
+    "(they stay within 0–100 %).",
+    "Throughput vs demand": "Vehicles per hour crossing the downstream detectors: the left axis is the total of "
+    "all lanes, the right axis the same per lane (total / number of detector lanes). The dashed line is the "
+    "demand the runs inserted. 95 % t intervals, clipped at 0.",
+    "TTC exposure vs demand": "Left: share of runs with any time below TTC 3 s (95 % Wilson interval). Right: "
+    "mean TET@3s over the exposed runs (points: individual runs).",
+    "ECDF of minimum TTC": f"Cumulative share of runs whose minimum TTC is at most x, per density; runs with no "
+    f"conflict or a minimum of {TTC_CAP_S:g} s or more are drawn at {TTC_CAP_S:g} s. " + WHY_TTC_ZERO,
+    "Minimum gap": "Per-run minimum bumper-to-bumper gap to a laterally overlapping vehicle, per density "
+    "(below 0: the lane-frame extents overlap, see the note under the TTC ECDF).",
+    "Comfort per planner": "Peak and RMS lateral jerk and peak lateral acceleration of the executed ego path, "
+    "per density; every run is a point, the box the quartiles.",
+}
