@@ -9,7 +9,12 @@ so no websocket client or other Python dependency is needed. One render:
 2. records every console message, uncaught exception and browser log entry of level warning or error
    (a failed resource load, a blocked URL) as a :class:`BrowserMessage`;
 3. measures every ``<img>``: decoded (natural) size and rendered width [CSS px];
-4. captures the whole page (``captureBeyondViewport``) as PNG, at most ``max_height`` px tall.
+4. opens every ``<details>`` and measures the box of every line of text (a ``Range`` over each text
+   node): a :class:`TextOverflow` for each that reaches beyond the viewport or, inside a horizontally
+   scrolling box (``.scroll``), beyond that box (text a reader has to scroll to), the page's width and
+   the boxes of the elements matching ``selectors``;
+5. closes the ``<details>`` again and captures the whole page (``captureBeyondViewport``) as PNG, at most
+   ``max_height`` px tall.
 
 Chromium is the Debian package (``apt-get install -y chromium``, binary ``/usr/bin/chromium``).
 """
@@ -42,6 +47,44 @@ _MEASURE_IMAGES = """JSON.stringify({
     left: i.getBoundingClientRect().left + window.scrollX, top: i.getBoundingClientRect().top + window.scrollY,
     rendered_width: i.getBoundingClientRect().width, rendered_height: i.getBoundingClientRect().height}))
 })"""
+
+
+_MEASURE_TEXT = """(() => {
+  const details = Array.from(document.querySelectorAll('details'));
+  const closed = details.filter(d => !d.open);
+  closed.forEach(d => { d.open = true; });
+  const width = document.documentElement.clientWidth;
+  const found = [];
+  const walker = document.createTreeWalker(document.body, NodeFilter.SHOW_TEXT);
+  while (walker.nextNode()) {
+    const node = walker.currentNode;
+    if (!node.textContent.trim() || !node.parentElement) continue;
+    const scroller = node.parentElement.closest('.scroll');
+    const limits = scroller ? scroller.getBoundingClientRect() : {left: 0, right: width};
+    const range = document.createRange();
+    range.selectNodeContents(node);
+    for (const box of Array.from(range.getClientRects())) {
+      if (box.width === 0) continue;
+      if (box.left < limits.left - 1 || box.right > limits.right + 1) {
+        const section = node.parentElement.closest('details') ? 'details' : 'page';
+        found.push({text: node.textContent.trim().slice(0, 80), left: box.left, right: box.right,
+                    limit: limits.right, in_scroll_box: !!scroller, in_details: section === 'details'});
+        break;
+      }
+    }
+  }
+  const pageWidth = document.documentElement.scrollWidth;
+  closed.forEach(d => { d.open = false; });
+  const boxes = {};
+  for (const selector of SELECTORS) {
+    boxes[selector] = Array.from(document.querySelectorAll(selector)).map(e => {
+      const r = e.getBoundingClientRect();
+      return {left: r.left + window.scrollX, top: r.top + window.scrollY, width: r.width, height: r.height,
+              text: e.innerText};
+    });
+  }
+  return JSON.stringify({overflow: found, page_width: pageWidth, boxes: boxes});
+})()"""
 
 
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -89,14 +132,31 @@ class RenderedImage:
 
 
 @dataclass(frozen=True)
+class TextOverflow:
+    """A line of text beyond the viewport or beyond its scrolling box (positions [CSS px])."""
+
+    text: str
+    left: float
+    right: float
+    limit: float  # right edge of the viewport or of the scrolling box
+    in_scroll_box: bool
+    in_details: bool  # inside a <details> (collapsed until the reader opens it)
+
+
+@dataclass(frozen=True)
 class Render:
-    """What the browser showed: the screenshot (PNG bytes), page height [CSS px], images and messages."""
+    """What the browser showed: the screenshot (PNG bytes), page height and width [CSS px] (``page_width`` >
+    ``width``: the page scrolls sideways), images, texts beyond their box, and messages."""
 
     screenshot_png: bytes
     page_height: int
     width: int
     images: tuple[RenderedImage, ...]
     messages: tuple[BrowserMessage, ...]
+    overflow: tuple[TextOverflow, ...] = ()
+    page_width: int = 0
+    boxes: dict[str, list[dict]] | None = None
+    """Per CSS selector asked for: every matching element's box on the page [CSS px] and its text."""
 
     @property
     def problems(self) -> tuple[BrowserMessage, ...]:
@@ -215,6 +275,7 @@ def render_page(
     width: int = DEFAULT_WIDTH_PX,
     max_height: int = DEFAULT_MAX_HEIGHT_PX,
     timeout_s: float = 60.0,
+    selectors: tuple[str, ...] = (),
 ) -> Render:
     """Render ``html_path`` in headless Chromium (see module docstring); raises :class:`BrowserError`."""
     if not CHROMIUM.exists():
@@ -240,6 +301,9 @@ def render_page(
             pipe.wait_for("Page.loadEventFired", after=before_navigation)
             measured = json.loads(pipe.call("Runtime.evaluate", session, expression=_MEASURE_IMAGES,
                                             returnByValue=True)["result"]["value"])
+            expression = _MEASURE_TEXT.replace("SELECTORS", json.dumps(list(selectors)))
+            text = json.loads(pipe.call("Runtime.evaluate", session, expression=expression,
+                                        returnByValue=True)["result"]["value"])
             height = int(min(measured["height"], max_height))
             shot = pipe.call("Page.captureScreenshot", session, format="png", captureBeyondViewport=True,
                              clip={"x": 0, "y": 0, "width": width, "height": height, "scale": 1})
@@ -259,4 +323,6 @@ def render_page(
                 os.killpg(process.pid, signal.SIGKILL)  # the group of the browser started above, renderers included
                 process.wait()
     images = tuple(RenderedImage(**image) for image in measured["images"])
-    return Render(base64.b64decode(shot["data"]), int(measured["height"]), width, images, _messages(pipe.events))
+    overflow = tuple(TextOverflow(**item) for item in text["overflow"])
+    return Render(base64.b64decode(shot["data"]), int(measured["height"]), width, images, _messages(pipe.events),
+                  overflow, int(text["page_width"]), text["boxes"])

@@ -100,8 +100,7 @@ def text_problems(figure: Figure, tolerance_px: float = 1.0) -> list[str]:
     canvas.draw()
     renderer = canvas.get_renderer()
     width, height = figure.bbox.width, figure.bbox.height
-    texts = [t for t in figure.findobj(Text) if t.get_visible() and t.get_text().strip() and t.get_figure() is not None]
-    boxes = [(t, t.get_window_extent(renderer)) for t in texts]
+    boxes = [(t, t.get_window_extent(renderer)) for t in _drawn_texts(figure)]
     problems = []
     for text, box in boxes:
         if box.x0 < -tolerance_px or box.y0 < -tolerance_px or box.x1 > width + tolerance_px or box.y1 > height + tolerance_px:
@@ -116,6 +115,30 @@ def text_problems(figure: Figure, tolerance_px: float = 1.0) -> list[str]:
                 if overlap_w > tolerance_px and overlap_h > tolerance_px:
                     problems.append(f"{text.get_text()!r} overlaps {other.get_text()!r}")
     return problems
+
+
+def _all_axes(figure: Figure) -> list[Axes]:
+    """The figure's axes and their child axes (e.g. secondary y axes)."""
+    found: list[Axes] = []
+    for axis in figure.axes:
+        found += [axis, *[child for child in axis.child_axes if isinstance(child, Axes)]]
+    return found
+
+
+def _drawn_texts(figure: Figure) -> list[Text]:
+    """Visible non-empty texts that are drawn: tick labels only for ticks inside the view limits."""
+    tick_labels: set[int] = set()
+    drawn_ticks: list[Text] = []
+    for axes in _all_axes(figure):
+        for axis in (axes.xaxis, axes.yaxis):
+            for tick in axis.get_major_ticks() + axis.get_minor_ticks():
+                tick_labels.update((id(tick.label1), id(tick.label2)))
+            if axes.get_visible():
+                for tick in axis._update_ticks():  # noqa: SLF001 (the ticks matplotlib will draw)
+                    drawn_ticks += [label for label in (tick.label1, tick.label2) if label.get_visible()]
+    others = [t for t in figure.findobj(Text) if id(t) not in tick_labels]
+    return [t for t in others + drawn_ticks
+            if t.get_visible() and t.get_text().strip() and (t.axes is None or t.axes.get_visible())]
 
 
 def _headings(figure: Figure) -> list[Text]:

@@ -251,7 +251,7 @@ def _body(
     )
     legend = ("<p class='legend'>Each cell: the planner's value and 95% CI; below it, against the baseline "
               "(first row of each demand): the baseline's value, the paired difference Δ (planner − baseline) "
-              "with its 95% CI and the Benjamini-Hochberg-adjusted p. <b>★</b> significant after correction "
+              "with its 95% CI and, last, the Benjamini-Hochberg-adjusted p-value of the paired test. <b>★</b> significant after correction "
               "(p<sub>BH</sub> &lt; 0.05); <b>≡</b> the same difference in every pair (no test). Hover a "
               "difference for its test.</p>")
     outcome_sections = "".join(

@@ -1,6 +1,7 @@
-"""The outcome summary as HTML: per scenario (and config) one planner x density table of the outcome
-measures of :mod:`analysis.outcome`; the baseline's row comes first in each density, and every other
-row's cell shows, below its own value and CI, the baseline's value and the paired difference with its CI,
+"""The outcome summary as HTML: per scenario (and config) two planner x density tables of the outcome
+measures of :mod:`analysis.outcome` (:data:`TABLES`: mission and efficiency, safety), narrow enough for a
+1400 px window; the baseline's row comes first in each density, and every other row's cell shows, below
+its own value and CI, the baseline's value, the paired difference with its CI and the BH-adjusted p,
 marked ★ when significant after Benjamini-Hochberg correction and ≡ when the difference is the same in
 every pair (no test).
 """
@@ -12,7 +13,7 @@ import math
 
 import pandas as pd
 
-from analysis.headline import decimals_for, num, pct, signed
+from analysis.headline import pct, signed
 from analysis.outcome import MEASURE_BY_COLUMN, OUTCOME_MEASURES, POOLED
 
 _UNIT = {"tet_3s_s": "s", "tit_3s_s2": "s²", "min_ttc_s": "s", "ego_time_loss_s": "s", "throughput_veh_h": "veh/h",
@@ -27,6 +28,28 @@ _HEADERS = {
     "ego_time_loss_s": "ego time loss<br><small>mean [95% t CI]</small>",
     "throughput_veh_h": "throughput, all lanes<br><small>mean [95% t CI]</small>",
 }
+
+
+TABLES: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("Mission and efficiency", ("mission_success", "ego_time_loss_s", "throughput_veh_h")),
+    ("Safety", ("collisions", "tet_3s_s", "tit_3s_s2", "min_ttc_s", "hdv_emergency_brakes")),
+)
+
+
+def num(value: float, unit: str = "") -> str:
+    """3 significant digits without exponent (whole numbers from 100 up), with the unit; "–" for NaN."""
+    if not math.isfinite(value):
+        return "–"
+    text = f"{value:.0f}" if abs(value) >= 100 else f"{value:.3g}"
+    return f"{text} {unit}" if unit else text
+
+
+def _places(*values: float) -> int:
+    """Decimals that show 2 significant digits of the largest magnitude of ``values`` (0 to 3)."""
+    largest = max((abs(v) for v in values if math.isfinite(v)), default=0.0)
+    if largest == 0:
+        return 1
+    return int(min(3, max(0, 1 - math.floor(math.log10(largest)))))
 
 
 def value_html(row: pd.Series) -> str:
@@ -58,12 +81,14 @@ def comparison_html(row: pd.Series, base: pd.Series | None) -> str:
         return ""
     beside = f"vs {_baseline_value(base)}"
     if not math.isfinite(row["diff"]):
-        return f"<div class='cmp'>{beside}; {html.escape(str(row['note']) or 'no pairs')}</div>"
+        return f"<div class='cmp'>{beside} · {html.escape(str(row['note']) or 'no pairs')}</div>"
+    if row["note"] in ("all differences zero", "no discordant pair"):
+        return f"<div class='cmp'>{beside} · equal in every pair</div>"
     if MEASURE_BY_COLUMN[row["measure"]].kind in ("binary", "any"):
         delta = (f"Δ {signed(100 * row['diff'], 0)} pp [{signed(100 * row['diff_low'], 0)}, "
                  f"{signed(100 * row['diff_high'], 0)}]")
     else:
-        places = decimals_for(row["diff"])
+        places = _places(row["diff"], row["diff_low"], row["diff_high"])
         delta = f"Δ {signed(row['diff'], places)} [{signed(row['diff_low'], places)}, {signed(row['diff_high'], places)}]"
     if str(row["note"]).startswith("constant"):
         mark, title = " ≡", "the same difference in every pair: no test"
@@ -73,14 +98,19 @@ def comparison_html(row: pd.Series, base: pd.Series | None) -> str:
         mark, title = "", f"{row['test']} p = {row['p']:.2g}, BH-adjusted p = {row['p_bh']:.2g}: not significant"
     else:
         mark, title = "", str(row["note"]) or "no test"
-    p_note = f" p<sub>BH</sub> {row['p_bh']:.2g}" if math.isfinite(row["p_bh"]) else ""
-    return f"<div class='cmp' title='{html.escape(title)}'>{beside}; {delta}{p_note}<b>{mark}</b></div>"
+    p_note = f" · {row['p_bh']:.2g}" if math.isfinite(row["p_bh"]) else ""
+    return f"<div class='cmp' title='{html.escape(title)}'>{beside} · {delta}{p_note}<b>{mark}</b></div>"
 
 
 def outcome_html(table: pd.DataFrame, scenario: str, config: str) -> str:
-    """The HTML table of one (scenario, config) group of the outcome table."""
+    """The HTML tables (:data:`TABLES`) of one (scenario, config) group of the outcome table."""
+    return "".join(f"<h4>{html.escape(title)}</h4>" + _one_table(table, scenario, config, columns)
+                   for title, columns in TABLES)
+
+
+def _one_table(table: pd.DataFrame, scenario: str, config: str, columns: tuple[str, ...]) -> str:
     group = table[(table["scenario"] == scenario) & (table["config"] == config)]
-    measures = [m.column for m in OUTCOME_MEASURES if m.column in set(group["measure"])]
+    measures = [m.column for m in OUTCOME_MEASURES if m.column in set(group["measure"]) and m.column in columns]
     head = "<tr><th>demand<br><small>veh/h/lane</small></th><th>planner</th>" + "".join(
         f"<th>{_HEADERS.get(m, html.escape(m))}</th>" for m in measures) + "</tr>"
     body = []

@@ -184,3 +184,28 @@ def write_ego_steps(results_dir: Path, key: str, steps: pd.DataFrame) -> Path:
     path = folder / "ego_steps.parquet"
     steps.to_parquet(path, index=False)
     return path
+
+
+def write_results(results_dir: Path, runs: pd.DataFrame, traces: bool = True) -> Path:
+    """Write ``runs`` as ``summary.parquet`` of ``results_dir`` and, with ``traces``, a per-step ego table
+    for every ok run (a lane change starting 1 s later per run, so that the example lines differ)."""
+    folder = Path(results_dir)
+    folder.mkdir(parents=True, exist_ok=True)
+    runs.to_parquet(folder / "summary.parquet", index=False)
+    if traces:
+        for index, key in enumerate(runs.loc[runs["status"] == "ok", "key"]):
+            write_ego_steps(folder, str(key), synthetic_ego_steps(SyntheticTrace(lane_change_start_s=66.0 + index % 8)))
+    return folder
+
+
+def ablation_runs(configs: Sequence[str] = ("default", "cautious", "eager"), seeds: int = 3) -> pd.DataFrame:
+    """An ablation study: quintic and ttc-double-quintic in every config, sumo (which ignores configs) in
+    ``default`` only, at two densities; each config shifts TET@3s and time loss by a known amount."""
+    frames = []
+    for index, config in enumerate(configs):
+        planners = ("quintic", "ttc-double-quintic", "sumo") if config == "default" else ("quintic", "ttc-double-quintic")
+        spec = SyntheticSpec(planners=planners, densities=(800.0, 1600.0), seeds=tuple(range(seeds)), config=config,
+                             shifts={"ttc-double-quintic": {"tet_3s_s": -0.3 * index, "ego_time_loss_s": 0.5 * index}},
+                             random_seed=11 + index)
+        frames.append(synthetic_runs(spec))
+    return pd.concat(frames, ignore_index=True)
