@@ -9,7 +9,9 @@ Every sentence quotes values of those tables, in this order:
 3. the comparisons whose difference is the same non-zero value in every paired seed (note "all
    differences equal"): reported as such, without a p-value, since they did not vary with the seed;
 4. the counts behind 2 and 3, the smallest p-value the exact Wilcoxon test can give with the seeds at
-   hand (``2 / 2^n`` for ``n`` non-zero differences), failed runs and replication adequacy.
+   hand (``2 / 2^n`` for ``n`` non-zero differences), failed runs and replication adequacy of the
+   continuous measures against absolute targets (:mod:`analysis.adequacy`; none for shares and
+   zero-inflated exposure measures).
 
 The wording is neutral ("lowers" / "raises"): whether lower is better depends on the measure.
 """
@@ -18,6 +20,7 @@ from __future__ import annotations
 
 import pandas as pd
 
+from analysis.adequacy import adequacy_table
 from analysis.load import STATUS_OK
 from analysis.measures import measure_label, measure_unit
 
@@ -91,6 +94,24 @@ def collision_sentence(runs: pd.DataFrame) -> str:
     return f"{len(hit)} of {len(ok)} ok runs had at least one collision: {'; '.join(named)}{more}."
 
 
+def adequacy_sentence(cells: pd.DataFrame) -> list[str]:
+    """Replication adequacy of the continuous measures against their absolute targets
+    (:mod:`analysis.adequacy`); nothing when no cell has one."""
+    table = adequacy_table(cells)
+    table = table[table["seeds_needed"].notna()]
+    if table.empty:
+        return []
+    short = table[table["half_width"] > table["target"]]
+    sentence = (f"{len(short)} of {len(table)} cell means of continuous measures have a 95% CI half-width above "
+                f"their absolute target")
+    if not short.empty:
+        worst = short.loc[short["seeds_needed"].idxmax()]
+        sentence += (f"; the most demanding ({measure_label(worst['measure'])}, {worst['planner']} at "
+                     f"{worst['density_veh_h_lane']:g} veh/h/lane) needs {int(worst['seeds_needed'])} seeds for "
+                     f"±{worst['target']:g}{_unit(worst['measure'])} ({int(worst['n'])} values were used)")
+    return [sentence + "."]
+
+
 def findings(
     cells: pd.DataFrame,
     paired: pd.DataFrame,
@@ -103,7 +124,7 @@ def findings(
     sentences: list[str] = []
     if runs is not None:
         sentences.append(collision_sentence(runs))
-    tested = paired[paired["p_t"].notna()] if not paired.empty else paired
+    tested = paired[paired["n_pairs"] >= 2] if not paired.empty else paired
     if not tested.empty:
         constant = tested["note"].str.contains(ALL_EQUAL_NOTE, regex=False)
         zero = tested["note"].str.contains(ALL_ZERO_NOTE, regex=False)
@@ -118,9 +139,10 @@ def findings(
         n_bh = int((varying["p_t_bh"] < alpha).sum())
         sentences.append(
             f"{len(significant)} of the {len(varying)} paired comparisons whose differences vary between seeds are "
-            f"significant at {alpha:g} after Holm correction of the paired-t p-values over all {len(tested)} tested "
-            f"comparisons ({n_bh} after Benjamini-Hochberg); {int(constant.sum())} have the same non-zero difference "
-            f"in every seed and {int(zero.sum())} no difference in any seed."
+            f"significant at {alpha:g} after Holm correction of the paired-t p-values over all "
+            f"{int(tested['p_t'].notna().sum())} tested comparisons ({n_bh} after Benjamini-Hochberg); "
+            f"{int(constant.sum())} have the same non-zero difference in every seed (no test) and {int(zero.sum())} no "
+            f"difference in any seed."
         )
         most_pairs = int(tested["n_pairs"].max())
         floor = 2.0 / 2.0**most_pairs
@@ -140,19 +162,5 @@ def findings(
         sentences.append(f"{len(failed)} of {n_runs} runs failed; they are listed in the failed-runs section and excluded from the statistics.")
     else:
         sentences.append(f"None of the {n_runs} runs failed.")
-    estimated = cells[cells["rel_half_width"].notna()]
-    if not estimated.empty:
-        precision = float(cells["precision"].iloc[0])
-        imprecise = estimated[estimated["rel_half_width"] > precision]
-        sentence = (
-            f"{len(imprecise)} of {len(estimated)} cell means have a relative 95% CI half-width above {precision:.0%}"
-        )
-        if not imprecise.empty:
-            worst = imprecise.loc[imprecise["n_needed"].idxmax()]
-            sentence += (
-                f"; the most demanding ({measure_label(worst['measure'])}, {worst['planner']} at "
-                f"{worst['density_veh_h_lane']:g} veh/h/lane) would need {int(worst['n_needed'])} seeds "
-                f"({int(worst['n'])} values were used)"
-            )
-        sentences.append(sentence + ".")
+    sentences.extend(adequacy_sentence(cells))
     return sentences

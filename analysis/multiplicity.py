@@ -1,4 +1,5 @@
-"""Multiple-comparison adjustments of p-values, written out (no statsmodels).
+"""Multiple-comparison adjustments of p-values: Holm written out (no statsmodels), Benjamini-Hochberg from
+scipy (``scipy.stats.false_discovery_control``).
 
 Both functions take the family to be every finite p-value in the input; NaN entries are not part of the
 family and stay NaN. Adjusted values are capped at 1 and returned in the input order.
@@ -7,6 +8,7 @@ family and stay NaN. Adjusted values are capped at 1 and returned in the input o
 from __future__ import annotations
 
 import numpy as np
+from scipy import stats
 
 
 def _family(p_values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -44,10 +46,8 @@ def benjamini_hochberg_adjust(p_values: np.ndarray) -> np.ndarray:
 
     With the m family p-values sorted ascending: ``adj_(i) = min_{j >= i} min(1, m / j * p_(j))``.
     """
-    p, adjusted, order = _ordered_family(p_values)
-    m = order.size
-    if m == 0:
-        return adjusted
-    scaled = m / np.arange(1, m + 1) * p[order]
-    adjusted[order] = np.minimum(1.0, np.minimum.accumulate(scaled[::-1])[::-1])
+    p, members = _family(p_values)
+    adjusted = np.full(p.shape, np.nan)
+    if members.size:
+        adjusted[members] = stats.false_discovery_control(p[members], method="bh")
     return adjusted

@@ -12,7 +12,9 @@ Per comparison:
   largest magnitude of the paired values); such differences are set exactly to their common value, and
   to zero when that value is itself rounding noise;
 * paired t p-value (two-sided). When all differences are equal (``sd(d) == 0``) the t statistic is 0/0
-  or +-inf; the rule is p = 1 for all-zero differences and p = 0 for a constant non-zero difference;
+  or +-inf; the rule is p = 1 for all-zero differences and no p-value (NaN, note "all differences
+  equal") for a constant non-zero difference: the test needs variation, and the difference is reported
+  as constant instead;
 * Wilcoxon signed-rank p-value (``scipy.stats.wilcoxon``, zero differences dropped (``"wilcox"``),
   exact distribution for small samples without ties, normal approximation otherwise); all-zero
   differences give p = 1;
@@ -21,7 +23,8 @@ Per comparison:
   of the non-zero ``|d|`` (Kerby 2014), positive when the planner's values are larger;
 * multiple-comparison control across the whole returned table: Holm (family-wise) and
   Benjamini-Hochberg (false discovery rate) adjustments of both p-value columns, the family being all
-  comparisons with a finite p-value (``family_size``).
+  comparisons with a finite p-value (``family_size``); Benjamini-Hochberg is
+  ``scipy.stats.false_discovery_control``.
 
 Fewer than two pairs: no test (NaN p-values, noted); such rows are not part of the family.
 """
@@ -54,7 +57,7 @@ def paired_t(differences: np.ndarray, confidence_level: float) -> tuple[float, f
     mean = float(differences.mean())
     sd = float(differences.std(ddof=1))
     if sd == 0:
-        return mean, mean, 1.0 if mean == 0 else 0.0
+        return mean, mean, 1.0 if mean == 0 else math.nan
     standard_error = sd / math.sqrt(n)
     half = float(stats.t.ppf(0.5 + confidence_level / 2, n - 1)) * standard_error
     p_value = float(2 * stats.t.sf(abs(mean) / standard_error, n - 1))

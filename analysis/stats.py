@@ -11,7 +11,7 @@ Rules (each is also written into the ``note`` column of the result whenever it a
 * t interval: ``mean +- t(1 - alpha/2, n - 1) * s / sqrt(n)``; zero width when all values are equal.
 * Wilson score interval, for binary samples only (every value 0 or 1, e.g. ``mission_success``), with
   ``p = k / n`` and ``z = z(1 - alpha/2)``: ``(p + z^2/(2n) +- z sqrt(p(1 - p)/n + z^2/(4n^2))) /
-  (1 + z^2/n)``. Unlike the t interval it stays inside [0, 1] and keeps close to nominal coverage for
+  (1 + z^2/n)`` (``scipy.stats.binomtest(k, n).proportion_ci(method="wilson")``). Unlike the t interval it stays inside [0, 1] and keeps close to nominal coverage for
   shares near 0 or 1; NaN for non-binary samples.
 * BCa bootstrap (``scipy.stats.bootstrap(method="BCa")``, resampling with a fresh
   ``numpy.random.default_rng(random_seed)`` per sample so the same input always gives the same interval):
@@ -90,12 +90,8 @@ def wilson_interval(successes: int, n: int, confidence_level: float) -> tuple[fl
     """Wilson score interval of a binomial share ``successes / n`` (NaN for ``n == 0``); see module rules."""
     if n == 0:
         return math.nan, math.nan
-    z = float(stats.norm.ppf(0.5 + confidence_level / 2))
-    share = successes / n
-    denominator = 1 + z * z / n
-    centre = (share + z * z / (2 * n)) / denominator
-    half = z / denominator * math.sqrt(share * (1 - share) / n + z * z / (4 * n * n))
-    return max(0.0, centre - half), min(1.0, centre + half)
+    interval = stats.binomtest(int(successes), int(n)).proportion_ci(confidence_level, method="wilson")
+    return max(0.0, float(interval.low)), min(1.0, float(interval.high))
 
 
 def t_interval(values: np.ndarray, confidence_level: float) -> tuple[float, float]:

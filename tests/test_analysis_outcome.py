@@ -124,3 +124,16 @@ def test_the_report_opens_with_the_answer(tmp_path: Path) -> None:
     document = json.loads((html_path.parent / "summary.json").read_text(encoding="utf-8"))
     assert document["n_failed_missions"] == 4 and document["headline"][0]["baseline"] == "quintic"
     assert "<details>" in page and page.index("id='details'") > page.index("id='methods'")
+
+
+def test_adequacy_uses_absolute_targets_for_continuous_measures_only() -> None:
+    from analysis.adequacy import ABSOLUTE_PRECISION, adequacy_table
+    from analysis.stats import seeds_needed
+
+    cells = pd.DataFrame({"measure": ["min_ttc_s", "tet_3s_s", "mission_success"], "sd": [2.0, 1.0, 0.5],
+                          "ci_t_low": [9.0, 0.0, 0.2], "ci_t_high": [11.0, 1.0, 0.8], "confidence_level": 0.95})
+    table = adequacy_table(cells)
+    assert list(table["measure"]) == ["min_ttc_s"]  # no adequacy for exposure measures or shares
+    target = ABSOLUTE_PRECISION["min_ttc_s"]
+    assert table.iloc[0]["seeds_needed"] == seeds_needed(2.0, 10.0, target / 10.0, 0.95)[0] == 64
+    assert table.iloc[0]["half_width"] == 1.0

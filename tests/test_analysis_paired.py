@@ -70,7 +70,7 @@ def test_degenerate_differences_follow_the_stated_rules() -> None:
     assert (zero["p_t"], zero["p_wilcoxon"], zero["d_z"], zero["rank_biserial"]) == (1.0, 1.0, 0.0, 0.0)
     assert "all differences zero" in zero["note"]
     shifted = compare_pair(values + 0.5, values, MEASURE, 0.95)
-    assert shifted["p_t"] == 0.0 and shifted["d_z"] == math.inf
+    assert math.isnan(shifted["p_t"]) and shifted["d_z"] == math.inf  # a constant difference: no test, not p = 0
     assert (shifted["ci_low"], shifted["ci_high"]) == (0.5, 0.5)
     assert "all differences equal" in shifted["note"]
 
@@ -138,7 +138,7 @@ def test_differences_equal_up_to_rounding_are_a_constant_difference_not_a_huge_e
     assert (planner - baseline).std() > 0  # float rounding makes the raw differences unequal
     row = compare_pair(planner, baseline, MEASURE, 0.95)
     assert row["note"] == "all differences equal"
-    assert (row["p_t"], row["d_z"], row["sd_diff"]) == (0.0, math.inf, 0.0)
+    assert math.isnan(row["p_t"]) and (row["d_z"], row["sd_diff"]) == (math.inf, 0.0)
     assert row["mean_diff"] == pytest.approx(0.7, rel=1e-12)
     noise_only = compare_pair(baseline + 1e-15, baseline, MEASURE, 0.95)
     assert noise_only["note"] == "all differences zero" and noise_only["mean_diff"] == 0.0 and noise_only["p_t"] == 1.0

@@ -215,7 +215,7 @@ def test_findings_separate_constant_differences_and_name_collisions() -> None:
     n_zero = int((paired["note"] == "all differences zero").sum())
     assert n_constant == 1 and n_zero == 3  # sumo's two measures and ttc's min gap equal the baseline's
     assert "0 of the 0 paired comparisons whose differences vary between seeds" in " ".join(sentences)
-    assert f"{n_constant} have the same non-zero difference in every seed and {n_zero} no difference" in " ".join(sentences)
+    assert f"{n_constant} have the same non-zero difference in every seed (no test) and {n_zero} no difference" in " ".join(sentences)
     assert "cannot give p below 2/2^5 = 0.0625" in " ".join(sentences)
     assert sentences[-2] == "None of the 15 runs failed."
 
