@@ -4,6 +4,7 @@ simulated, what each measure means, which tests and why); implementation notes s
 from __future__ import annotations
 
 import html
+from pathlib import Path
 
 import pandas as pd
 
@@ -22,8 +23,19 @@ WHY_TTC_ZERO = (
 )
 
 
+def measures_doc_link() -> str:
+    """A link to the measure definitions: the file of this installation when it exists, else its name."""
+    path = Path(__file__).resolve().parents[1] / MEASURES_DOC
+    if path.is_file():
+        return f"<a href='{html.escape(path.as_uri())}'>{MEASURES_DOC}</a>"
+    return f"<code>{MEASURES_DOC}</code> in the cosim repository"
+
+
 def _paragraphs(*texts: str) -> str:
-    return "".join(f"<p>{html.escape(text)}</p>" for text in texts)
+    return "".join(f"<p>{html.escape(text)}</p>".replace(_LINK, measures_doc_link()) for text in texts)
+
+
+_LINK = "@MEASURES_DOC@"
 
 
 def methods_html(runs: pd.DataFrame, baseline: str, confidence_level: float, n_resamples: int) -> str:
@@ -42,7 +54,7 @@ def methods_html(runs: pd.DataFrame, baseline: str, confidence_level: float, n_r
         f"out of all statistics."
     )
     measures = (
-        f"Measures (definitions: {MEASURES_DOC} in the cosim repository): mission success = the ego accomplished "
+        f"Measures (definitions: {_LINK}): mission success = the ego accomplished "
         f"its mission (for a merge: left the ending lane and settled in a through lane) before the run ended; "
         f"collisions = vehicle pairs SUMO reports or whose footprints overlap; TET@3s = time the ego's time-to-collision (TTC) was below 3 s, TIT@3s "
         f"= the integral of (3 s − TTC) over that time; min TTC = the smallest TTC of the run, capped at "

@@ -38,6 +38,7 @@ table.outcome tr.first td { border-top: 2px solid #888; }
 details { margin: 0.5em 0; } summary { cursor: pointer; font-weight: bold; }
 li { margin-bottom: 0.4em; }
 dl.glossary { font-size: 0.85em; columns: 2; column-gap: 3em; }
+dl.glossary div { break-inside: avoid; }
 dl.glossary dt { font-family: monospace; font-weight: bold; } dl.glossary dd { margin: 0 0 0.3em 1.5em; }
 .method { max-width: 60em; border-left: 3px solid #ddd; padding-left: 1em; margin-bottom: 1em; }
 """
@@ -114,8 +115,9 @@ def html_table(frame: pd.DataFrame, columns: Sequence[str]) -> str:
 
 
 def glossary(entries: Mapping[str, str]) -> str:
-    """A definition list of column names and their meaning."""
-    items = "".join(f"<dt>{html.escape(term)}</dt><dd>{html.escape(text)}</dd>" for term, text in entries.items())
+    """A definition list of column names and their meaning (each term kept with its definition)."""
+    items = "".join(f"<div><dt>{html.escape(term)}</dt><dd>{html.escape(text)}</dd></div>"
+                    for term, text in entries.items())
     return f"<dl class='glossary'>{items}</dl>"
 
 

@@ -9,7 +9,8 @@ Rules (each is also written into the ``note`` column of the result whenever it a
   (``EQUAL_RELATIVE_TOLERANCE``) (floating-point noise of logged values) counts as equal, and such a sample is treated as
   exactly constant (SD 0).
 * t interval: ``mean +- t(1 - alpha/2, n - 1) * s / sqrt(n)``; zero width when all values are equal.
-* Wilson score interval, for binary samples only (every value 0 or 1, e.g. ``mission_success``), with
+* Wilson score interval, for shares of runs only (``mission_success`` and other ``share`` measures whose
+  sample is binary: every value 0 or 1; never for a time that happens to be 0 in every run), with
   ``p = k / n`` and ``z = z(1 - alpha/2)``: ``(p + z^2/(2n) +- z sqrt(p(1 - p)/n + z^2/(4n^2))) /
   (1 + z^2/n)`` (``scipy.stats.binomtest(k, n).proportion_ci(method="wilson")``). Unlike the t interval it stays inside [0, 1] and keeps close to nominal coverage for
   shares near 0 or 1; NaN for non-binary samples.
@@ -30,7 +31,7 @@ from __future__ import annotations
 import math
 import warnings
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 import pandas as pd
@@ -219,6 +220,8 @@ def summarize_cells(
         for measure in measures:
             prepared = prepare_values(measure, ok[measure].to_numpy(dtype=float))
             summary = summarize_sample(prepared.values[prepared.usable], options)
+            if measure_unit(measure) != "share":  # a Wilson interval is for shares of runs, not a 0/1 time
+                summary = replace(summary, ci_wilson_low=math.nan, ci_wilson_high=math.nan)
             row: dict[str, object] = dict(zip(CELL_COLUMNS, cell))
             row.update(
                 measure=measure,

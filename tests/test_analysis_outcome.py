@@ -137,3 +137,16 @@ def test_adequacy_uses_absolute_targets_for_continuous_measures_only() -> None:
     target = ABSOLUTE_PRECISION["min_ttc_s"]
     assert table.iloc[0]["seeds_needed"] == seeds_needed(2.0, 10.0, target / 10.0, 0.95)[0] == 64
     assert table.iloc[0]["half_width"] == 1.0
+
+
+def test_no_wilson_interval_for_a_time_that_is_zero_in_every_run() -> None:
+    from analysis.stats import summarize_cells
+
+    runs = _runs_with_failures({"quintic": 2, "sumo": 0}, seeds=5)
+    runs["tet_3s_s"] = 0.0
+    cells = summarize_cells(runs, ("tet_3s_s", "mission_success"), OPTIONS)
+    tet = cells[cells["measure"] == "tet_3s_s"]
+    assert tet["ci_wilson_low"].isna().all() and tet["ci_wilson_high"].isna().all()
+    success = cells[(cells["measure"] == "mission_success") & (cells["planner"] == "quintic")].iloc[0]
+    assert (success["ci_wilson_low"], success["ci_wilson_high"]) == pytest.approx(
+        tuple(stats.binomtest(3, 5).proportion_ci(method="wilson")))
