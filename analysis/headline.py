@@ -1,13 +1,16 @@
 """The answer first: per scenario (and config), three plain sentences from the outcome table of
 :mod:`analysis.outcome`, pooled over densities when there are several:
 
-1. **mission success**: every planner's share of runs that accomplished the mission (k/n, %, 95 % Wilson
-   CI), best first, then the comparison with the baseline (percentage points, 95 % CI, exact McNemar p
-   and its Benjamini-Hochberg adjustment);
-2. **conflicts** (safety): the share of runs with any time below TTC 3 s (TET@3s > 0) and the mean TET@3s
-   of those runs, fewest first, then the paired comparison of TET@3s with the baseline (Wilcoxon), and
-   the collisions;
-3. **efficiency**: the mean ego time loss, least first, then its paired comparison (paired t).
+1. **mission success**: the planner that accomplished the mission most often (k/n, %, 95 % Wilson CI),
+   then the others, then "How sure": the comparison with the baseline (percentage points, 95 % CI, exact
+   McNemar p and its Benjamini-Hochberg adjustment);
+2. **conflicts** (safety): the planner with the fewest runs with any time below TTC 3 s (TET@3s > 0) and
+   the mean TET@3s of those runs, then the others, then the paired comparison of TET@3s with the baseline
+   (Wilcoxon), and the collisions;
+3. **efficiency**: the planner with the least mean ego time loss, the others, its paired comparison
+   (paired t).
+
+Planners tied for the best value are named together.
 
 A comparison is called significant only when its BH-adjusted p-value is below 0.05; otherwise the
 sentence names the largest difference with its CI and says that the data cannot tell.
@@ -16,16 +19,12 @@ sentence names the largest difference with its CI and says that the data cannot 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import pandas as pd
 
 from analysis.outcome import ALPHA, MEASURE_BY_COLUMN, POOLED
 
-HEADLINE_MEASURES: tuple[tuple[str, str], ...] = (
-    ("mission_success", "Mission success (did the ego merge / complete its mission?)"),
-    ("tet_3s_s", "Conflicts (safety)"),
-    ("ego_time_loss_s", "Efficiency"),
-)
 _UNITS = {"tet_3s_s": "s", "tit_3s_s2": "s²", "ego_time_loss_s": "s", "throughput_veh_h": "veh/h", "min_ttc_s": "s"}
 
 
@@ -47,9 +46,10 @@ def p_text(row: pd.Series) -> str:
     return f"{row['test']} p = {row['p']:.2g}, BH-adjusted p = {row['p_bh']:.2g}"
 
 
-def share_text(row: pd.Series) -> str:
-    """"11/15 (73%, 95% CI 48–89%)" for a share row of the outcome table."""
-    return f"{int(row['k'])}/{int(row['n'])} ({pct(row['estimate'])}, 95% CI {pct(row['low'])}–{pct(row['high'])})"
+def share_text(row: pd.Series, noun: str = "") -> str:
+    """"11/15 runs (73%, 95% CI 48%–89%)" for a share row of the outcome table (``noun`` "runs")."""
+    counted = f"{int(row['k'])}/{int(row['n'])}" + (f" {noun}" if noun else "")
+    return f"{counted} ({pct(row['estimate'])}, 95% CI {pct(row['low'])}–{pct(row['high'])})"
 
 
 def signed(value: float, decimals: int) -> str:
@@ -80,7 +80,7 @@ def verdict(rows: pd.DataFrame, better: str, worse: str) -> str:
     compared = rows[rows["planner"] != rows["baseline"]]
     compared = compared[compared["diff"].notna()]
     if compared.empty:
-        return "No planner shares seeds with the baseline, so none can be compared with it."
+        return "no planner shares seeds with the baseline, so none can be compared with it."
     baseline = compared["baseline"].iloc[0]
     significant = compared[compared["significant"]]
     if not significant.empty:
@@ -89,14 +89,14 @@ def verdict(rows: pd.DataFrame, better: str, worse: str) -> str:
             f" than {baseline}: {difference_text(row)}, {p_text(row)}, {int(row['n_pairs'])} paired runs"
             for _, row in significant.iterrows()
         ]
-        return "Significant after correction: " + "; ".join(parts) + "."
+        return "significant after correction: " + "; ".join(parts) + "."
     constant = compared[compared["note"].str.startswith("constant")]
     tested = compared[compared["p"].notna()]
     if tested.empty and constant.empty:
-        return f"No planner differs from {baseline} in any paired run: the data show no difference."
+        return f"no planner differs from {baseline} in any paired run: the data show no difference."
     if not tested.empty:
         largest = tested.loc[tested["diff"].abs().idxmax()]
-        return (f"No difference from {baseline} is significant after correction; the largest is {largest['planner']} "
+        return (f"no difference from {baseline} is significant after correction; the largest is {largest['planner']} "
                 f"{difference_text(largest)}, {p_text(largest)}, {int(largest['n_pairs'])} paired runs: the data "
                 f"cannot tell.")
     first = constant.iloc[0]
@@ -107,36 +107,50 @@ def _ranked(rows: pd.DataFrame, higher_is_better: bool) -> pd.DataFrame:
     return rows.sort_values(["estimate", "planner"], ascending=[not higher_is_better, True])
 
 
+def _lead(ranked: pd.DataFrame, describe: Callable[[pd.Series], str], each: str) -> tuple[str, str]:
+    """(the best planner(s) with ``describe`` of their value, the others); planners tied for best are
+    named together with ``each`` (e.g. "each") before the shared description."""
+    best_value = ranked["estimate"].iloc[0]
+    tied = ranked[ranked["estimate"] == best_value]
+    others = ranked[ranked["estimate"] != best_value]
+    names = " and ".join(tied["planner"]) if len(tied) <= 2 else ", ".join(tied["planner"])
+    lead = f"{names}{(' ' + each) if len(tied) > 1 and each else ''}, {describe(tied.iloc[0])}"
+    rest = "; ".join(f"{row['planner']} {describe(row)}" for _, row in others.iterrows())
+    return lead, rest
+
+
+def _joined(label: str, lead: str, rest: str, sure: str) -> str:
+    then = f" Then: {rest}." if rest else ""
+    return f"{label}: {lead}.{then} How sure: {sure}"
+
+
 def mission_sentence(rows: pd.DataFrame) -> str:
     """Sentence 1 of the module docstring from the ``mission_success`` rows of one group."""
-    ranked = _ranked(rows, True)
-    listing = "; ".join(f"{row['planner']} {share_text(row)}" for _, row in ranked.iterrows())
-    return f"Runs that accomplished the mission: {listing}. " + verdict(rows, "succeeded more often", "succeeded less often")
+    lead, rest = _lead(_ranked(rows, True), lambda row: share_text(row, "runs"), "")
+    return _joined("Most often", lead, rest, verdict(rows, "succeeded more often", "succeeded less often"))
 
 
 def conflict_sentence(rows: pd.DataFrame, collisions: pd.DataFrame) -> str:
     """Sentence 2 of the module docstring from the ``tet_3s_s`` and ``collisions`` rows of one group."""
-    ranked = _ranked(rows, False)
-    listing = "; ".join(
-        f"{row['planner']} {share_text(row)}"
-        + (f", mean {num(row['exposed_mean'], 's')} when exposed" if math.isfinite(row["exposed_mean"]) else "")
-        for _, row in ranked.iterrows()
-    )
+    def describe(row: pd.Series) -> str:
+        exposed = f", those {num(row['exposed_mean'], 's')} below 3 s on average" if math.isfinite(row["exposed_mean"]) else ""
+        return f"{share_text(row, 'runs with TTC below 3 s')}{exposed}"
+
+    lead, rest = _lead(_ranked(rows, False), describe, "")
     hit = collisions[collisions["k"] > 0]
     crash = ("No run had a collision" if hit.empty else
              "Runs with a collision: " + ", ".join(f"{row['planner']} {int(row['k'])}/{int(row['n'])}" for _, row in hit.iterrows()))
-    return (f"Runs with any time below TTC 3 s (TET@3s > 0): {listing}. "
-            + verdict(rows, "had less conflict exposure", "had more conflict exposure") + f" {crash}.")
+    sure = verdict(rows, "had less conflict exposure", "had more conflict exposure")
+    return _joined("Fewest", lead, rest, sure) + f" {crash}."
 
 
 def efficiency_sentence(rows: pd.DataFrame) -> str:
     """Sentence 3 of the module docstring from the ``ego_time_loss_s`` rows of one group."""
-    ranked = _ranked(rows, False)
-    listing = "; ".join(
-        f"{row['planner']} {num(row['estimate'], 's')} (95% CI {num(row['low'])}–{num(row['high'], 's')})"
-        for _, row in ranked.iterrows()
-    )
-    return f"Mean ego time loss per run: {listing}. " + verdict(rows, "lost less time", "lost more time")
+    def describe(row: pd.Series) -> str:
+        return f"{num(row['estimate'], 's')} lost per run (95% CI {num(row['low'])}–{num(row['high'], 's')})"
+
+    lead, rest = _lead(_ranked(rows, False), describe, "")
+    return _joined("Least time lost", lead, rest, verdict(rows, "lost less time", "lost more time"))
 
 
 def headline_groups(table: pd.DataFrame) -> list[tuple[str, str, pd.DataFrame]]:
@@ -167,4 +181,4 @@ def headline(table: pd.DataFrame) -> list[dict[str, str]]:
     return result
 
 
-__all__ = ["ALPHA", "HEADLINE_MEASURES", "headline", "verdict"]
+__all__ = ["ALPHA", "headline", "verdict"]

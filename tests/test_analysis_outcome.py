@@ -42,8 +42,8 @@ def test_four_of_ten_failed_merges_against_none_are_named_with_their_numbers() -
     sumo = table[(table["planner"] == "sumo") & (table["measure"] == "mission_success")].iloc[0]
     assert sumo["diff"] == pytest.approx(0.4) and sumo["p"] == pytest.approx(0.125)  # 4 discordant pairs: 2 / 2^4
     sentence = headline(table)[0]["mission"]
-    assert sentence.startswith("Runs that accomplished the mission: sumo 10/10 (100%, 95% CI 72%–100%); "
-                               "quintic 6/10 (60%, 95% CI 31%–83%).")
+    assert sentence.startswith("Most often: sumo, 10/10 runs (100%, 95% CI 72%–100%). "
+                               "Then: quintic 6/10 runs (60%, 95% CI 31%–83%). How sure: no difference from quintic")
     assert "the largest is sumo +40 percentage points" in sentence
     assert "exact McNemar p = 0.12" in sentence and sentence.endswith("the data cannot tell.")
 
@@ -51,8 +51,8 @@ def test_four_of_ten_failed_merges_against_none_are_named_with_their_numbers() -
 def test_ten_of_twenty_failed_merges_are_significant() -> None:
     runs = _runs_with_failures({"quintic": 10, "sumo": 0}, seeds=20)
     sentence = headline(outcome_table(runs, "quintic"))[0]["mission"]
-    assert "quintic 10/20 (50%, 95% CI 30%–70%)" in sentence
-    assert "Significant after correction: sumo succeeded more often than quintic: +50 percentage points" in sentence
+    assert "quintic 10/20 runs (50%, 95% CI 30%–70%)" in sentence
+    assert "How sure: significant after correction: sumo succeeded more often than quintic: +50 percentage points" in sentence
     assert f"exact McNemar p = {2 / 2**10:.2g}" in sentence
 
 
@@ -119,7 +119,8 @@ def test_the_report_opens_with_the_answer(tmp_path: Path) -> None:
     html_path = build_report(tmp_path / "results", tmp_path / "report" / "report.html", "quintic", options=OPTIONS)
     page = html_path.read_text(encoding="utf-8")
     answer = page[page.index("class='answer'"):page.index("<nav>")]
-    assert "quintic 6/10 (60%, 95% CI 31%–83%)" in answer and "Conflicts (safety)" in answer
+    assert "Most often: sumo, 10/10" in answer and "quintic 6/10 runs (60%, 95% CI 31%–83%)" in answer
+    assert "Conflicts (safety)" in answer
     assert "4 of 20 runs did not accomplish the mission" in answer
     document = json.loads((html_path.parent / "summary.json").read_text(encoding="utf-8"))
     assert document["n_failed_missions"] == 4 and document["headline"][0]["baseline"] == "quintic"

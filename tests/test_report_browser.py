@@ -136,8 +136,8 @@ def test_the_answer_is_on_the_first_screen(rendered: tuple[str, Path, Render]) -
     (answer,) = render.boxes[".answer"]
     first = answer["text"]
     assert answer["top"] + min(answer["height"], 400) <= FIRST_SCREEN_PX, name
-    for text in ("Mission success.", "Runs that accomplished the mission", "Conflicts (safety).",
-                 "Runs with any time below TTC 3 s", "Efficiency.", "95% CI"):
+    for text in ("Mission success. Most often: ", "Conflicts (safety). Fewest: ", "runs with TTC below 3 s",
+                 "Efficiency. Least time lost: ", "How sure: ", "95% CI"):
         assert text in first, (name, text)
     assert ("significant after correction" in first) or ("the data cannot tell" in first) or ("no difference" in first)
 
