@@ -24,6 +24,7 @@ import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.patches import Patch
 from matplotlib.text import Text
 from scipy import stats
 
@@ -47,6 +48,8 @@ _FIXED_MARKERS: dict[str, str] = {
 }
 _SPARE_MARKERS: tuple[str, ...] = ("X", "*", "h", "<", ">")
 _LINE_STYLES: tuple[str, ...] = ("-", "--", ":", "-.")
+_HATCHES: tuple[str, ...] = ("", "///", "...", "xx")  # box fill per config (first config plain)
+_LEGEND_ROW_IN = 0.22  # [in] added to a figure's height per legend row below the panels
 _DODGE_WIDTH = 0.7  # share of the space between two density categories that the planners of one density use
 DPI = 200  # [px/in] of the embedded PNGs
 CSS_PX_PER_IN = 100  # [CSS px/in] size at which they are shown
@@ -177,6 +180,22 @@ def _grid(panels: int, title: str, panel_width_in: float = 4.3) -> tuple[Figure,
     return figure, axes[:max(panels, 1)]
 
 
+def _legend(figure: Figure, axis: Axes, proxies: Sequence[Patch] = ()) -> None:
+    """One legend for the figure, below the panels (outside every plot, so it hides no data); the entries
+    of ``axis``, or ``proxies`` when given. The figure grows by one ``_LEGEND_ROW_IN`` per legend row."""
+    handles, labels = ((list(proxies), [str(p.get_label()) for p in proxies]) if proxies
+                       else axis.get_legend_handles_labels())
+    if handles:
+        # columns that fit the width: a label takes about 0.6 em per character plus its handle (4 em)
+        em_pt = 0.83 * 10.0  # "small" of the default 10 pt font
+        column_pt = em_pt * (0.6 * max(len(label) for label in labels) + 4.0)
+        fitting = int(figure.get_size_inches()[0] * 72.0 * 0.95 // column_pt)
+        columns = max(1, min(len(labels), 4, fitting))
+        width, height = figure.get_size_inches()
+        figure.set_size_inches(width, height + _LEGEND_ROW_IN * math.ceil(len(labels) / columns))
+        figure.legend(handles, labels, loc="outside lower center", ncols=columns, fontsize="small", frameon=False)
+
+
 def _positions(densities: Sequence[float], index: int, count: int) -> dict[float, float]:
     """x position of series ``index`` of ``count`` at every density category."""
     step = _DODGE_WIDTH / max(count, 1)
@@ -236,7 +255,7 @@ def throughput_figure(cells: pd.DataFrame, runs: pd.DataFrame, colours: dict[str
     if lanes:
         secondary = axis.secondary_yaxis("right", functions=(lambda v: v / lanes, lambda v: v * lanes))
         secondary.set_ylabel(f"per lane (÷ {lanes} lanes) [veh/h/lane]")
-    axis.legend(fontsize="small", loc="upper left")
+    _legend(figure, axis)
     return figure
 
 
@@ -285,7 +304,7 @@ def exposure_figure(runs: pd.DataFrame, colours: dict[str, str]) -> Figure:
     if not any_exposure:
         axes[1].set_ylim(0, 1)
         axes[1].text(0.5, 0.5, "no run had TTC below 3 s", transform=axes[1].transAxes, ha="center", va="center")
-    axes[0].legend(fontsize="small")
+    _legend(figure, axes[0])
     return figure
 
 
@@ -293,9 +312,9 @@ def mission_success_figure(cells: pd.DataFrame, colours: dict[str, str]) -> Figu
     """Share of runs whose mission succeeded vs demand (with 95 % Wilson score intervals)."""
     figure, (axis,) = _grid(1, "Mission success vs demand")
     _density_lines(axis, cells, "mission_success", colours, interval="wilson", bounds=(0.0, 1.0))
-    axis.set_ylabel("share of runs that accomplished the mission")
+    axis.set_ylabel("mission success [share of runs]")
     axis.set_ylim(-0.03, 1.03)
-    axis.legend(fontsize="small", loc="lower left")
+    _legend(figure, axis)
     return figure
 
 
@@ -332,20 +351,27 @@ def ttc_ecdf_figure(runs: pd.DataFrame, colours: dict[str, str]) -> Figure:
         axis.set_ylim(-0.02, 1.02)
         axis.set_ylabel("share of runs with min TTC ≤ x")
         axis.grid(alpha=0.3)
-    axes[0].legend(fontsize="small", loc="upper left")
+    _legend(figure, axes[0])
     return figure
 
 
 _LOG_SCALE_RATIO = 30.0  # comfort panels switch to a log axis when max / min of the values exceeds this
 
 
-def _boxes_by_density(axis: Axes, frame: pd.DataFrame, measure: str, colours: dict[str, str]) -> np.ndarray:
-    """Box plots of ``measure`` per density (categories) and planner (side by side); every run a point."""
+def _boxes_by_density(
+    axis: Axes, frame: pd.DataFrame, measure: str, colours: dict[str, str]
+) -> tuple[np.ndarray, list[Patch]]:
+    """Box plots of ``measure`` per density (categories) and planner (side by side); every run a point.
+
+    Returns all plotted values and, when there are several configs (hatched boxes), the legend patches."""
     densities = sorted(float(d) for d in frame["density_veh_h_lane"].unique())
     series = planner_series(frame)
+    configs = sorted(frame["config"].unique())
     width = _DODGE_WIDTH / max(len(series), 1) * 0.85
     values_all = []
-    for index, (planner, _config, label, rows) in enumerate(series):
+    proxies: list[Patch] = []
+    for index, (planner, config, label, rows) in enumerate(series):
+        hatch = _HATCHES[configs.index(config) % len(_HATCHES)]
         where = _positions(densities, index, len(series))
         data, positions = [], []
         for density in densities:
@@ -361,26 +387,30 @@ def _boxes_by_density(axis: Axes, frame: pd.DataFrame, measure: str, colours: di
         for patch in boxes["boxes"]:
             patch.set_facecolor(colours[planner])
             patch.set_alpha(0.45)
+            patch.set_hatch(hatch)
         for position, values in zip(positions, data):
             axis.plot(np.full(values.size, position), values, linestyle="none", marker="o", markersize=2.5,
                       color=colours[planner], alpha=0.8)
-        axis.plot([], [], linestyle="none", marker=planner_markers(frame["planner"])[planner], markersize=7,
-                  color=colours[planner], alpha=0.6, label=label)
+        if len(configs) > 1:  # the config is the hatch, which only a patch shows in the legend
+            proxies.append(Patch(facecolor=colours[planner], alpha=0.45, hatch=hatch, label=label))
+        else:
+            axis.plot([], [], linestyle="none", marker=planner_markers(frame["planner"])[planner], markersize=7,
+                      color=colours[planner], alpha=0.6, label=label)
         values_all.extend(data)
     _density_axis(axis, densities)
     axis.set_ylabel(axis_label(measure))
     axis.grid(alpha=0.3, axis="y")
-    return np.concatenate(values_all) if values_all else np.array([])
+    return (np.concatenate(values_all) if values_all else np.array([])), proxies
 
 
 def gap_figure(runs: pd.DataFrame, colours: dict[str, str]) -> Figure:
     """Distribution of the per-run minimum gap per planner and density (< 0: lane-frame extents overlap)."""
     ok = runs[runs["status"] == STATUS_OK]
     figure, (axis,) = _grid(1, "Per-run minimum gap to a laterally overlapping vehicle")
-    values = _boxes_by_density(axis, ok, "min_gap_m", colours)
+    values, proxies = _boxes_by_density(axis, ok, "min_gap_m", colours)
     if values.size and values.min() < 0:
         axis.axhline(0.0, color="#d62728", linewidth=1, linestyle=":")
-    axis.legend(fontsize="small")
+    _legend(figure, axis, proxies)
     return figure
 
 
@@ -393,12 +423,13 @@ def comfort_figure(runs: pd.DataFrame, colours: dict[str, str]) -> Figure:
     ok = runs[runs["status"] == STATUS_OK]
     measures = ("max_lat_jerk_m_s3", "rms_lat_jerk_m_s3", "max_lat_acc_m_s2")
     figure, axes = _grid(len(measures), "Comfort of the executed ego path")
+    proxies: list[Patch] = []
     for axis, measure in zip(axes, measures):
-        values = _boxes_by_density(axis, ok, measure, colours)
+        values, proxies = _boxes_by_density(axis, ok, measure, colours)
         if values.size and values.min() > 0 and values.max() / values.min() > _LOG_SCALE_RATIO:
             axis.set_yscale("log")
             axis.set_ylabel(f"{axis_label(measure)}, log")
-    axes[0].legend(fontsize="small")
+    _legend(figure, axes[0], proxies)
     return figure
 
 
