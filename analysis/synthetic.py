@@ -209,3 +209,17 @@ def ablation_runs(configs: Sequence[str] = ("default", "cautious", "eager"), see
                              random_seed=11 + index)
         frames.append(synthetic_runs(spec))
     return pd.concat(frames, ignore_index=True)
+
+
+def report_result_sets() -> dict[str, pd.DataFrame]:
+    """The three grids every report must survive: the main job's (4 planners x 3 densities x 5 seeds, one
+    failed run), a single density with 2 seeds, and an ablation study with configs (:func:`ablation_runs`)."""
+    return {
+        "main": synthetic_runs(SyntheticSpec(
+            planners=("quintic", "double-quintic", "ttc-double-quintic", "sumo"), densities=(500.0, 1000.0, 1500.0),
+            seeds=tuple(range(5)), shifts={"ttc-double-quintic": {"tet_3s_s": -0.5}},
+            failed=frozenset({("sumo", 1500.0, 3)}),
+        )),
+        "single-density": synthetic_runs(SyntheticSpec(densities=(1000.0,), seeds=(1, 2))),
+        "ablation": ablation_runs(),
+    }

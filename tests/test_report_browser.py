@@ -1,9 +1,10 @@
 """The report in a real headless browser (Debian's Chromium), for three result sets: the main job's grid
 (4 planners x 3 densities x 5 seeds, one failed run), a single density with 2 seeds, and an ablation
 study with configs. Per set: no console error; no text beyond the viewport, and none hidden in a
-scrolling box of the outcome summary or the failures table; no text of any figure outside the figure or
-on a title or label (matplotlib's drawn text boxes); every figure at least 600 CSS px wide, inside the
-window, decoded at twice its shown size and on screen as drawn; the answer box within the first screen.
+scrolling box of the outcome summary or the failures table; every figure at least 600 CSS px wide, inside
+the window, decoded at twice its shown size and on screen as drawn; the answer box within the first
+screen. That no figure text leaves its figure or runs into a title is checked on matplotlib's drawn text
+boxes for the same three sets in tests/test_analysis_figures.py (it needs no browser).
 
 Skips only where /usr/bin/chromium is absent (install: apt-get install -y chromium).
 """
@@ -18,15 +19,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from matplotlib.figure import Figure
 from PIL import Image
 
-from analysis import figures, traces
+from analysis import figures
 from analysis.browser import APT_COMMAND, CHROMIUM, Render, embedded_png_sizes, render_page
-from analysis.load import load_results
 from analysis.report import build_report
-from analysis.stats import SummaryOptions, summarize_cells
-from analysis.synthetic import SyntheticSpec, ablation_runs, synthetic_runs, write_results
+from analysis.stats import SummaryOptions
+from analysis.synthetic import report_result_sets, write_results
 
 pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason=f"{CHROMIUM} not installed ({APT_COMMAND})")
 
@@ -35,14 +34,7 @@ FIRST_SCREEN_PX = 900  # [CSS px] height of the first screen
 MIN_FIGURE_WIDTH_PX = 600  # [CSS px] narrowest figure that stays readable at normal size
 BLANK_GREY_SD = 5.0  # [grey levels] a region with less spread than this shows nothing
 SCALE = figures.DPI / figures.CSS_PX_PER_IN  # image pixels per CSS pixel
-RESULT_SETS: dict[str, pd.DataFrame] = {
-    "main": synthetic_runs(SyntheticSpec(
-        planners=("quintic", "double-quintic", "ttc-double-quintic", "sumo"), densities=(500.0, 1000.0, 1500.0),
-        seeds=tuple(range(5)), shifts={"ttc-double-quintic": {"tet_3s_s": -0.5}}, failed=frozenset({("sumo", 1500.0, 3)}),
-    )),
-    "single-density": synthetic_runs(SyntheticSpec(densities=(1000.0,), seeds=(1, 2))),
-    "ablation": ablation_runs(),
-}
+RESULT_SETS: dict[str, pd.DataFrame] = report_result_sets()
 
 
 @pytest.fixture(scope="module", params=sorted(RESULT_SETS))
@@ -55,24 +47,6 @@ def rendered(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFa
 
 def _grey(png: bytes) -> np.ndarray:
     return np.asarray(Image.open(io.BytesIO(png)).convert("L"), dtype=np.float32)
-
-
-def _report_figures(results_dir: Path) -> dict[str, Figure]:
-    """Every figure the report draws for the results folder, by scenario and title."""
-    results = load_results(results_dir)
-    runs = results.runs
-    cells = summarize_cells(runs, figures.FIGURE_MEASURES, SummaryOptions(n_resamples=99))
-    colours = figures.planner_colours(runs["planner"])
-    drawn: dict[str, Figure] = {}
-    for scenario in sorted(runs["scenario"].unique()):
-        own = runs[runs["scenario"] == scenario]
-        lanes = figures.detector_lanes(results_dir, own)
-        for title, figure in figures.scenario_figures(cells[cells["scenario"] == scenario], own, colours, lanes).items():
-            drawn[f"{scenario}: {title}"] = figure
-        example = traces.scenario_example(results_dir, own, colours)
-        if example.figure is not None:
-            drawn[f"{scenario}: example"] = example.figure
-    return drawn
 
 
 def test_no_console_errors(rendered: tuple[str, Path, Render]) -> None:
@@ -90,13 +64,6 @@ def test_no_text_beyond_the_window_or_hidden_in_the_summary(rendered: tuple[str,
     assert render.boxes is not None and render.boxes["table.outcome"], name
     for table in render.boxes["table.outcome"]:
         assert table["left"] + table["width"] <= WIDTH_PX, name
-
-
-def test_no_figure_text_leaves_its_figure_or_runs_into_a_title(rendered: tuple[str, Path, Render]) -> None:
-    name, html_path, _ = rendered
-    results_dir = html_path.parent.parent / "results"
-    problems = {title: figures.text_problems(figure) for title, figure in _report_figures(results_dir).items()}
-    assert {title: found for title, found in problems.items() if found} == {}, name
 
 
 def test_every_figure_is_wide_sharp_and_inside_the_window(rendered: tuple[str, Path, Render]) -> None:
@@ -152,11 +119,6 @@ def test_the_checks_can_fail(tmp_path: Path) -> None:
     render = render_page(page, width=WIDTH_PX)
     assert render.page_width > WIDTH_PX
     assert any(not o.in_scroll_box for o in render.overflow) and any(o.in_scroll_box for o in render.overflow)
-    figure = Figure(figsize=(4, 3), layout="constrained")
-    axis = figure.subplots()
-    figure.suptitle("a title far too long to fit into a figure four inches wide, cut on both sides")
-    axis.set_ylabel("label")
-    assert any("leaves the figure" in problem for problem in figures.text_problems(figure))
 
 
 def test_a_broken_page_is_caught(tmp_path: Path) -> None:
