@@ -4,9 +4,10 @@ Usage: .venv/bin/python scripts/screenshot_report.py REPORT.html -o shot.png [--
 
 Renders the page with :func:`analysis.browser.render_page` (Chromium from Debian: ``apt-get install -y
 chromium``), writes the full-page PNG and prints the page size, every figure's decoded and rendered size
-[px] and every console/browser warning or error. Exit code 0 when the page rendered cleanly: no warning or
-error, every ``<img>`` decoded, and the screenshot is not blank (grey-level standard deviation above
-``BLANK_GREY_SD``); 1 otherwise; 2 for a missing file or browser.
+[px], every console/browser warning or error and every line of text beyond the window or hidden in a
+sideways-scrolling box outside the collapsed detail tables. Exit code 0 when the page rendered cleanly: no
+warning or error, every ``<img>`` decoded, no text beyond the window, and the screenshot is not blank
+(grey-level standard deviation above ``BLANK_GREY_SD``); 1 otherwise; 2 for a missing file or browser.
 """
 
 from __future__ import annotations
@@ -53,10 +54,16 @@ def main(argv: list[str] | None = None) -> int:
               f"{image.rendered_width:.0f} x {image.rendered_height:.0f} px")
     for message in render.messages:
         print(f"  {message.source} {message.level}: {message.text}")
+    outside = [o for o in render.overflow if not o.in_scroll_box]
+    hidden = [o for o in render.overflow if o.in_scroll_box and not o.in_details]
+    for item in outside + hidden:
+        where = "beyond the window" if not item.in_scroll_box else "hidden in a scrolling box"
+        print(f"  text {where}: {item.text!r} ({item.left:.0f}..{item.right:.0f} px, limit {item.limit:.0f})")
     undecoded = [image.alt for image in render.images if not image.complete or image.natural_width == 0]
-    clean = not render.problems and not undecoded and grey_sd > BLANK_GREY_SD
+    clean = not render.problems and not undecoded and not outside and grey_sd > BLANK_GREY_SD
     print("clean render" if clean else
-          f"NOT clean: {len(render.problems)} warning(s)/error(s), undecoded images {undecoded}, grey SD {grey_sd:.1f}")
+          f"NOT clean: {len(render.problems)} warning(s)/error(s), undecoded images {undecoded}, "
+          f"{len(outside)} text(s) beyond the window, grey SD {grey_sd:.1f}")
     return 0 if clean else 1
 
 
