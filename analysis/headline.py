@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+import numpy as np
 import pandas as pd
 
 from analysis.outcome import ALPHA, MEASURE_BY_COLUMN, POOLED
@@ -57,11 +58,12 @@ def signed(value: float, decimals: int) -> str:
     return f"{value:+.{decimals}f}".replace("-", "−")
 
 
-def decimals_for(value: float) -> int:
-    """Decimals that show 3 significant digits of ``value`` (at least 0, at most 3)."""
-    if not math.isfinite(value) or value == 0:
-        return 2
-    return int(min(3, max(0, 2 - math.floor(math.log10(abs(value))))))
+def signed2(value: float) -> str:
+    """``value`` with a sign and 2 significant digits (whole numbers from 100 up, no exponent)."""
+    if not math.isfinite(value):
+        return "–"
+    text = f"{value:+.0f}" if abs(value) >= 100 else f"{value:+.2g}"
+    return text.replace("-", "−")
 
 
 def difference_text(row: pd.Series) -> str:
@@ -70,9 +72,8 @@ def difference_text(row: pd.Series) -> str:
         return (f"{signed(100 * row['diff'], 0)} percentage points (95% CI {signed(100 * row['diff_low'], 0)} to "
                 f"{signed(100 * row['diff_high'], 0)})")
     unit = _UNITS.get(row["measure"], "")
-    places = decimals_for(row["diff"])
-    return (f"{signed(row['diff'], places)} {unit} (95% CI {signed(row['diff_low'], places)} to "
-            f"{signed(row['diff_high'], places)} {unit})")
+    return (f"{signed2(row['diff'])} {unit} (95% CI {signed2(row['diff_low'])} to "
+            f"{signed2(row['diff_high'])} {unit})")
 
 
 def verdict(rows: pd.DataFrame, better: str, worse: str) -> str:
@@ -104,15 +105,19 @@ def verdict(rows: pd.DataFrame, better: str, worse: str) -> str:
 
 
 def _ranked(rows: pd.DataFrame, higher_is_better: bool) -> pd.DataFrame:
-    return rows.sort_values(["estimate", "planner"], ascending=[not higher_is_better, True])
+    """Best first: by the estimate, then (exposure measures) by the mean over the exposed runs, then name."""
+    keys = rows.assign(_second=rows["exposed_mean"].fillna(0.0))
+    ordered = keys.sort_values(["estimate", "_second", "planner"], ascending=[not higher_is_better, not higher_is_better, True])
+    return ordered.drop(columns="_second")
 
 
 def _lead(ranked: pd.DataFrame, describe: Callable[[pd.Series], str], each: str) -> tuple[str, str]:
-    """(the best planner(s) with ``describe`` of their value, the others); planners tied for best are
-    named together with ``each`` (e.g. "each") before the shared description."""
-    best_value = ranked["estimate"].iloc[0]
-    tied = ranked[ranked["estimate"] == best_value]
-    others = ranked[ranked["estimate"] != best_value]
+    """(the best planner(s) with ``describe`` of their value, the others); planners whose description is the
+    best one's (tied on every value shown) are named together, with ``each`` (e.g. "each") if given."""
+    texts = [describe(row) for _, row in ranked.iterrows()]
+    same = np.array([text == texts[0] for text in texts])
+    tied = ranked[same]
+    others = ranked[~same]
     names = " and ".join(tied["planner"]) if len(tied) <= 2 else ", ".join(tied["planner"])
     lead = f"{names}{(' ' + each) if len(tied) > 1 and each else ''}, {describe(tied.iloc[0])}"
     rest = "; ".join(f"{row['planner']} {describe(row)}" for _, row in others.iterrows())

@@ -13,7 +13,7 @@ import math
 
 import pandas as pd
 
-from analysis.headline import pct, signed
+from analysis.headline import pct, signed, signed2
 from analysis.outcome import MEASURE_BY_COLUMN, OUTCOME_MEASURES, POOLED
 
 _UNIT = {"tet_3s_s": "s", "tit_3s_s2": "s²", "min_ttc_s": "s", "ego_time_loss_s": "s", "throughput_veh_h": "veh/h",
@@ -42,14 +42,6 @@ def num(value: float, unit: str = "") -> str:
         return "–"
     text = f"{value:.0f}" if abs(value) >= 100 else f"{value:.3g}"
     return f"{text} {unit}" if unit else text
-
-
-def _places(*values: float) -> int:
-    """Decimals that show 2 significant digits of the largest magnitude of ``values`` (0 to 3)."""
-    largest = max((abs(v) for v in values if math.isfinite(v)), default=0.0)
-    if largest == 0:
-        return 1
-    return int(min(3, max(0, 1 - math.floor(math.log10(largest)))))
 
 
 def value_html(row: pd.Series) -> str:
@@ -88,8 +80,7 @@ def comparison_html(row: pd.Series, base: pd.Series | None) -> str:
         delta = (f"Δ {signed(100 * row['diff'], 0)} pp [{signed(100 * row['diff_low'], 0)}, "
                  f"{signed(100 * row['diff_high'], 0)}]")
     else:
-        places = _places(row["diff"], row["diff_low"], row["diff_high"])
-        delta = f"Δ {signed(row['diff'], places)} [{signed(row['diff_low'], places)}, {signed(row['diff_high'], places)}]"
+        delta = f"Δ {signed2(row['diff'])} [{signed2(row['diff_low'])}, {signed2(row['diff_high'])}]"
     if str(row["note"]).startswith("constant"):
         mark, title = " ≡", "the same difference in every pair: no test"
     elif row["significant"]:

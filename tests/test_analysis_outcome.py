@@ -151,3 +151,12 @@ def test_no_wilson_interval_for_a_time_that_is_zero_in_every_run() -> None:
     success = cells[(cells["measure"] == "mission_success") & (cells["planner"] == "quintic")].iloc[0]
     assert (success["ci_wilson_low"], success["ci_wilson_high"]) == pytest.approx(
         tuple(stats.binomtest(3, 5).proportion_ci(method="wilson")))
+
+
+def test_planners_are_named_together_only_when_every_shown_value_ties() -> None:
+    spec = SyntheticSpec(planners=("quintic", "sumo", "ttc-double-quintic"), densities=(1000.0,), seeds=tuple(range(4)))
+    runs = validate_runs(synthetic_runs(spec), Path("synthetic"))
+    runs["tet_3s_s"] = [0.0, 0.0, 2.0, 4.0] + [0.0, 0.0, 1.0, 1.0] + [0.0, 0.0, 1.0, 1.0]
+    sentence = headline(outcome_table(runs, "quintic"))[0]["conflicts"]
+    assert sentence.startswith("Fewest: sumo and ttc-double-quintic, 2/4 runs with TTC below 3 s (50%, 95% CI "
+                               "15%–85%), those 1 s below 3 s on average. Then: quintic 2/4 runs")
