@@ -18,6 +18,7 @@ that replays it.
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -98,8 +99,8 @@ def failure_table(runs: pd.DataFrame, results_dir: Path, out_dir: Path, sim_end_
     """Failed runs and failed missions, one row each, sorted by cell and seed.
 
     Columns: ``key``, the cell columns, ``seed``, ``what`` ("run failed" / "mission failed"), ``reason``,
-    ``ending`` (mission failures with a per-step table), ``folder`` (relative to ``out_dir``, for a link) and
-    ``animate`` (the replay command).
+    ``ending``, ``edge``, ``lane`` and ``lane_pos_m`` (where the ego was last; mission failures with a
+    per-step table), ``folder`` (relative to ``out_dir``, for a link) and ``animate`` (the replay command).
     """
     failed_runs = runs[runs["status"] == STATUS_FAILED]
     ok = runs[runs["status"] == STATUS_OK]
@@ -108,7 +109,7 @@ def failure_table(runs: pd.DataFrame, results_dir: Path, out_dir: Path, sim_end_
     for what, frame in (("run failed", failed_runs), ("mission failed", failed_missions)):
         for _, run in frame.iterrows():
             key = str(run["key"])
-            ending = ""
+            ending, edge, lane, position = "", "", math.nan, math.nan
             if what == "run failed":
                 reason = str(run["error"]) or "no error logged"
             else:
@@ -118,12 +119,43 @@ def failure_table(runs: pd.DataFrame, results_dir: Path, out_dir: Path, sim_end_
                 else:
                     end = mission_end(read_table(path), float(run[sim_end_column]))
                     reason, ending = end.sentence(float(run[sim_end_column])), end.ending
+                    edge, lane, position = end.edge, float(end.lane), end.lane_pos_m
             rows.append({
                 "key": key, **{column: run[column] for column in CELL_COLUMNS}, "seed": int(run["seed"]),
-                "what": what, "reason": reason, "ending": ending,
+                "what": what, "reason": reason, "ending": ending, "edge": edge, "lane": lane, "lane_pos_m": position,
                 "folder": os.path.relpath(run_folder(results_dir, key), out_dir),
                 "animate": animate_command(results_dir, key),
             })
-    columns = ["key", *CELL_COLUMNS, "seed", "what", "reason", "ending", "folder", "animate"]
+    columns = ["key", *CELL_COLUMNS, "seed", "what", "reason", "ending", "edge", "lane", "lane_pos_m", "folder",
+               "animate"]
     table = pd.DataFrame(rows, columns=columns)
     return table.sort_values([*CELL_COLUMNS, "seed", "what"]).reset_index(drop=True)
+
+
+def failure_summary(failures: pd.DataFrame, runs: pd.DataFrame) -> str:
+    """One sentence: failed missions per planner (of its ok runs) and density, how they ended and where,
+    and the runs that failed in the simulation."""
+    missions = failures[failures["what"] == "mission failed"]
+    crashed = int((failures["what"] == "run failed").sum())
+    tail = f"{crashed} run(s) failed in the simulation." if crashed else "No run failed in the simulation."
+    if missions.empty:
+        return f"Every ok run accomplished its mission. {tail}"
+    ok = runs[runs["status"] == STATUS_OK]
+    parts = []
+    for planner, rows in missions.groupby("planner", sort=True):
+        per_density = ", ".join(f"{count} at {density:g}" for density, count in
+                                rows["density_veh_h_lane"].value_counts().sort_index().items())
+        parts.append(f"{planner} {len(rows)} of {int((ok['planner'] == planner).sum())} ({per_density} veh/h/lane)")
+    endings = []
+    for ending, rows in missions.groupby(missions["ending"].replace("", "unknown"), sort=True):
+        text = {"stopped": "stopped and stood until the end of the run", "still driving": "were still driving when it ended",
+                "left the road": "left the logged road", "unknown": "have no per-step log"}.get(str(ending), str(ending))
+        where = ""
+        if str(ending) in ("stopped", "still driving") and rows["edge"].astype(str).ne("").all():
+            places = sorted({f"{edge} lane {int(lane)}" for edge, lane in zip(rows["edge"], rows["lane"])})
+            low, high = rows["lane_pos_m"].min(), rows["lane_pos_m"].max()
+            span = f"{low:.0f} m" if round(low) == round(high) else f"{low:.0f}–{high:.0f} m"
+            where = f", last on {', '.join(places)} at {span}"
+        endings.append(f"{len(rows)} {text}{where}")
+    return (f"{len(missions)} of {len(ok)} ok runs did not accomplish the mission: {'; '.join(parts)}. "
+            f"{'; '.join(endings)}. {tail}")

@@ -29,7 +29,7 @@ from matplotlib.figure import Figure
 from analysis import figures, page, traces
 from analysis.adequacy import adequacy_table
 from analysis.errors import ReportError
-from analysis.failures import failure_table
+from analysis.failures import failure_summary, failure_table
 from analysis.findings import findings
 from analysis.headline import headline
 from analysis.load import load_results, require_measures, require_planner
@@ -183,7 +183,7 @@ def _paired_shown(paired: pd.DataFrame) -> pd.DataFrame:
     return shown
 
 
-def _answers_html(answers: Sequence[dict[str, str]], failures: pd.DataFrame, n_runs: int) -> str:
+def _answers_html(answers: Sequence[dict[str, str]], failures: pd.DataFrame, runs: pd.DataFrame) -> str:
     """The first screen: per scenario (and config) the three answers, then the failure count."""
     several = len({(a["scenario"], a["config"]) for a in answers}) > 1 or any(a["config"] != "default" for a in answers)
     parts = []
@@ -196,15 +196,8 @@ def _answers_html(answers: Sequence[dict[str, str]], failures: pd.DataFrame, n_r
             f"<li><b>Conflicts (safety).</b> {html.escape(answer['conflicts'])}</li>"
             f"<li><b>Efficiency.</b> {html.escape(answer['efficiency'])}</li></ul>"
         )
-    missions = failures[failures["what"] == "mission failed"]
-    crashed = failures[failures["what"] == "run failed"]
-    endings = missions["ending"].replace("", "unknown").value_counts()
-    how = ", ".join(f"{count} {ending}" for ending, count in endings.items())
-    parts.append(
-        f"<p>{len(missions)} of {n_runs} runs did not accomplish the mission" + (f" ({how})" if len(missions) else "")
-        + f"; {len(crashed)} run(s) failed in the simulation. Each is listed with its reason under "
-        f"<a href='#failures'>Failures</a>.</p>"
-    )
+    parts.append(f"<p><b>Failures.</b> {html.escape(failure_summary(failures, runs))} Each is listed with its "
+                 f"reason under <a href='#failures'>Failures</a>.</p>")
     return "<div class='answer'>" + "".join(parts) + "</div>"
 
 
@@ -289,4 +282,4 @@ def _body(
     }
     navigation = "<nav>" + "".join(f"<a href='#{key}'>{title}</a>" for key, title in _SECTIONS) + "</nav>"
     sections = "".join(f"<h2 id='{key}'>{title}</h2>{contents[key]}" for key, title in _SECTIONS)
-    return f"<h1>Safety report</h1>{overview}{_answers_html(answers, failures, len(runs))}{navigation}{sections}"
+    return f"<h1>Safety report</h1>{overview}{_answers_html(answers, failures, runs)}{navigation}{sections}"

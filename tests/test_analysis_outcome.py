@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 from scipy import stats
 
-from analysis.failures import failure_table, mission_end
+from analysis.failures import failure_summary, failure_table, mission_end
 from analysis.headline import headline
 from analysis.load import validate_runs
 from analysis.outcome import MEASURE_BY_COLUMN, mcnemar_exact, newcombe_paired, outcome_table, paired_values
@@ -110,6 +110,9 @@ def test_a_stopped_ego_is_explained_from_its_log(tmp_path: Path) -> None:
     assert "from t = 80.0 s to the end (90 s); controller state 'hold'" in table.iloc[0]["reason"]
     assert table.iloc[0]["folder"] == f"../runs/{key}"
     assert table.iloc[0]["animate"] == f"cosim animate {tmp_path / 'runs' / key} -o {key}.gif"
+    assert failure_summary(table, runs).startswith(
+        "1 of 4 ok runs did not accomplish the mission: quintic 1 of 2 (1 at 1000 veh/h/lane). 1 stopped and stood "
+        "until the end of the run, last on b lane 1 at ")
 
 
 def test_the_report_opens_with_the_answer(tmp_path: Path) -> None:
@@ -121,7 +124,8 @@ def test_the_report_opens_with_the_answer(tmp_path: Path) -> None:
     answer = page[page.index("class='answer'"):page.index("<nav>")]
     assert "Most often: sumo, 10/10" in answer and "quintic 6/10 runs (60%, 95% CI 31%–83%)" in answer
     assert "Conflicts (safety)" in answer
-    assert "4 of 20 runs did not accomplish the mission" in answer
+    assert ("4 of 20 ok runs did not accomplish the mission: quintic 4 of 10 (4 at 1000 veh/h/lane). "
+            "4 have no per-step log. No run failed in the simulation.") in answer
     document = json.loads((html_path.parent / "summary.json").read_text(encoding="utf-8"))
     assert document["n_failed_missions"] == 4 and document["headline"][0]["baseline"] == "quintic"
     assert "<details>" in page and page.index("id='details'") > page.index("id='methods'")
