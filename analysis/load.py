@@ -14,7 +14,7 @@ from pathlib import Path
 import pandas as pd
 
 from analysis.errors import ReportError
-from analysis.measures import MEASURE_COLUMNS
+from analysis.measures import MEASURE_COLUMNS, OPTIONAL_MEASURE_COLUMNS
 from cosim.schema import RUN_SUMMARY_COLUMNS
 
 SUMMARY_FILE_NAMES: tuple[str, ...] = ("summary.parquet", "summary.csv")
@@ -86,7 +86,7 @@ def _text(column: pd.Series, empty: str) -> pd.Series:
 def validate_runs(frame: pd.DataFrame, source: Path) -> pd.DataFrame:
     """Check columns and values of a results table and return a normalised copy.
 
-    Normalisation: measure columns become float (``"inf"`` strings parse to inf), ``seed`` int,
+    Normalisation: measure columns (and the optional ones of ``OPTIONAL_MEASURE_COLUMNS`` present) become float (``"inf"`` strings parse to inf), ``seed`` int,
     ``density_veh_h_lane`` float, ``scenario``/``planner``/``config``/``status``/``key`` str (an empty
     config becomes ``DEFAULT_CONFIG``).
     """
@@ -108,7 +108,8 @@ def validate_runs(frame: pd.DataFrame, source: Path) -> pd.DataFrame:
     bad_status = sorted(set(runs["status"]) - {STATUS_OK, STATUS_FAILED})
     if bad_status:
         raise ReportError(f"{source}: column status has value(s) {bad_status}; expected 'ok' or 'failed'")
-    for column in ("density_veh_h_lane", "seed", "wall_s", "sim_s", *MEASURE_COLUMNS):
+    optional = [column for column in OPTIONAL_MEASURE_COLUMNS if column in runs.columns]
+    for column in ("density_veh_h_lane", "seed", "wall_s", "sim_s", *MEASURE_COLUMNS, *optional):
         numeric = pd.to_numeric(runs[column], errors="coerce")
         not_numeric = numeric.isna() & runs[column].notna()
         if not_numeric.any():

@@ -2,9 +2,11 @@
 
 Rule for non-finite values (applied identically by :mod:`analysis.stats` and :mod:`analysis.paired`):
 
-* Time-to-collision minima (``min_ttc_s``, ``min_ttc2d_s``) are ``inf`` when no conflict ever happened.
-  They are **capped** at ``TTC_CAP_S`` = 10 s: every value above the cap (``inf`` included) is replaced by the
-  cap, and the number of capped values is reported (``n_capped``). A TTC above 10 s carries no safety
+* Time-to-collision minima (``min_ttc_s``, ``min_ttc2d_s``, ``min_ttc2d_crossing_s``) are ``inf`` when no
+  conflict ever happened. They are **capped** at ``TTC_CAP_S`` = 10 s: every value above the cap (``inf``
+  included) is replaced by the cap, and the number of capped values is reported (``n_capped``). The
+  minimum post-encroachment time ``min_pet_s`` (``inf``: no crossing encounter) is capped the same way at
+  ``PET_CAP_S`` = 5 s, the largest PET that counts as an encounter. A TTC above 10 s carries no safety
   meaning (exposure thresholds are 1.5 s and 3 s), so the cap keeps the safest runs in the sample instead
   of dropping them, which would bias the mean towards danger.
 * Any other measure: ``+inf`` / ``-inf`` values are **reported separately** (``n_infinite``) and left out
@@ -26,13 +28,17 @@ from cosim.schema import (
 )
 
 TTC_CAP_S = 10.0  # [s] upper cap for minimum time-to-collision values (inf = no conflict)
+PET_CAP_S = 5.0  # [s] upper cap for minimum post-encroachment times (inf = no encounter; SSAM's maximum PET)
+OPTIONAL_MEASURE_COLUMNS: tuple[str, ...] = ("min_ttc2d_crossing_s", "min_pet_s")
+"""Measures of newer run tables (crossing and merging conflicts, docs/measures.md); used when present."""
 
 MEASURE_COLUMNS: tuple[str, ...] = (
     SAFETY_SUMMARY_COLUMNS + COMFORT_SUMMARY_COLUMNS + OUTCOME_SUMMARY_COLUMNS + THROUGHPUT_SUMMARY_COLUMNS
 )
 """Every numeric per-run measure a report may summarise."""
 
-CAPS: dict[str, float] = {"min_ttc_s": TTC_CAP_S, "min_ttc2d_s": TTC_CAP_S}
+CAPS: dict[str, float] = {"min_ttc_s": TTC_CAP_S, "min_ttc2d_s": TTC_CAP_S, "min_ttc2d_crossing_s": TTC_CAP_S,
+                          "min_pet_s": PET_CAP_S}
 """Measure -> upper cap (same unit as the measure)."""
 
 DEFAULT_MEASURES: tuple[str, ...] = (
@@ -65,6 +71,8 @@ _UNIT_SUFFIXES: tuple[tuple[str, str], ...] = (
 _LABELS: dict[str, str] = {
     "min_ttc_s": "min TTC",
     "min_ttc2d_s": "min TTC (2-D)",
+    "min_ttc2d_crossing_s": "min TTC (2-D, crossing)",
+    "min_pet_s": "min PET",
     "share_ttc_below_1s": "share of steps with TTC < 1 s",
     "share_ttc_below_2s": "share of steps with TTC < 2 s",
     "share_ttc_below_3s": "share of steps with TTC < 3 s",

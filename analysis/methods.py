@@ -58,7 +58,8 @@ def methods_html(runs: pd.DataFrame, baseline: str, confidence_level: float, n_r
         f"its mission (for a merge: left the ending lane and settled in a through lane) before the run ended; "
         f"collisions = vehicle pairs SUMO reports or whose footprints overlap; TET@3s = time the ego's time-to-collision (TTC) was below 3 s, TIT@3s "
         f"= the integral of (3 s − TTC) over that time; min TTC = the smallest TTC of the run, capped at "
-        f"{TTC_CAP_S:g} s (no conflict counts as {TTC_CAP_S:g} s); HDV emergency brakes = episodes in which a human-driven "
+        f"{TTC_CAP_S:g} s (no conflict counts as {TTC_CAP_S:g} s); min PET (where the run table has it) = the "
+        f"smallest post-encroachment time of a crossing or merging encounter, capped at 5 s (no encounter); HDV emergency brakes = episodes in which a human-driven "
         f"vehicle near the ego brakes harder than the emergency threshold; ego time loss = the time the ego lost "
         f"by driving below its free speed; throughput = vehicles crossing the downstream detectors of all lanes per hour."
     )

@@ -12,7 +12,8 @@ Statistics follow the kind of each measure (:data:`OUTCOME_MEASURES`):
   of runs with any exposure (Wilson interval) and the mean over the exposed runs; the paired comparison
   is the mean difference of the per-run values with the paired t interval and the Wilcoxon signed-rank
   test (zero differences dropped), which does not assume normal differences.
-* **continuous** (min TTC capped at 10 s, time loss, throughput): the mean with the t interval clipped to
+* **continuous** (min TTC capped at 10 s, min PET capped at 5 s where the run table has it, time loss,
+  throughput): the mean with the t interval clipped to
   the measure's physical range; paired t test and interval of the mean difference.
 
 A difference that is the same in every paired seed is reported as "constant" with its value and no
@@ -35,7 +36,7 @@ import pandas as pd
 from scipy import stats
 
 from analysis.load import STATUS_OK
-from analysis.measures import TTC_CAP_S, prepare_values
+from analysis.measures import OPTIONAL_MEASURE_COLUMNS, PET_CAP_S, TTC_CAP_S, prepare_values
 from analysis.paired import compare_pair
 
 ALPHA = 0.05  # false-discovery rate of the significance marks
@@ -60,6 +61,7 @@ OUTCOME_MEASURES: tuple[OutcomeMeasure, ...] = (
     OutcomeMeasure("tet_3s_s", "exposure", "TET@3s", False),
     OutcomeMeasure("tit_3s_s2", "exposure", "TIT@3s", False),
     OutcomeMeasure("min_ttc_s", "continuous", "min TTC", True, 0.0, TTC_CAP_S),
+    OutcomeMeasure("min_pet_s", "continuous", "min PET", True, 0.0, PET_CAP_S),
     OutcomeMeasure("hdv_emergency_brakes", "exposure", "HDV emergency brakes", False),
     OutcomeMeasure("ego_time_loss_s", "continuous", "ego time loss", False),
     OutcomeMeasure("throughput_veh_h", "continuous", "throughput", True),
@@ -198,6 +200,7 @@ def outcome_table(
     ``significant`` (``p_bh < alpha``).
     """
     ok = runs[runs["status"] == STATUS_OK]
+    measures = [m for m in measures if m.column not in OPTIONAL_MEASURE_COLUMNS or m.column in runs.columns]
     rows: list[dict[str, object]] = []
     for (scenario, config), group in ok.groupby(["scenario", "config"], sort=True):
         for density, at_density in group.groupby("density_veh_h_lane", sort=True):

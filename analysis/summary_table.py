@@ -1,6 +1,6 @@
 """The outcome summary as HTML: per scenario (and config) two planner x density tables of the outcome
-measures of :mod:`analysis.outcome` (:data:`TABLES`: mission and efficiency, safety), narrow enough for a
-1400 px window; the baseline's row comes first in each density, and every other row's cell shows, below
+measures of :mod:`analysis.outcome` (:data:`TABLES`: mission and efficiency, and two of safety), narrow
+enough for a 1400 px window; the baseline's row comes first in each density, and every other row's cell shows, below
 its own value and CI, the baseline's value, the paired difference with its CI and the BH-adjusted p,
 marked ★ when significant after Benjamini-Hochberg correction and ≡ when the difference is the same in
 every pair (no test).
@@ -16,7 +16,7 @@ import pandas as pd
 from analysis.headline import pct, signed, signed2
 from analysis.outcome import MEASURE_BY_COLUMN, OUTCOME_MEASURES, POOLED
 
-_UNIT = {"tet_3s_s": "s", "tit_3s_s2": "s²", "min_ttc_s": "s", "ego_time_loss_s": "s", "throughput_veh_h": "veh/h",
+_UNIT = {"tet_3s_s": "s", "tit_3s_s2": "s²", "min_ttc_s": "s", "min_pet_s": "s", "ego_time_loss_s": "s", "throughput_veh_h": "veh/h",
          "hdv_emergency_brakes": ""}
 _HEADERS = {
     "mission_success": "mission success<br><small>runs, % [95% Wilson CI]</small>",
@@ -24,6 +24,7 @@ _HEADERS = {
     "tet_3s_s": "TET@3s<br><small>runs exposed [CI]; mean if exposed</small>",
     "tit_3s_s2": "TIT@3s<br><small>runs exposed [CI]; mean if exposed</small>",
     "min_ttc_s": "min TTC (capped 10 s)<br><small>mean [95% t CI]</small>",
+    "min_pet_s": "min PET (capped 5 s)<br><small>mean [95% t CI]</small>",
     "hdv_emergency_brakes": "HDV emergency brakes caused<br><small>runs with any [CI]; mean if any</small>",
     "ego_time_loss_s": "ego time loss<br><small>mean [95% t CI]</small>",
     "throughput_veh_h": "throughput, all lanes<br><small>mean [95% t CI]</small>",
@@ -32,7 +33,8 @@ _HEADERS = {
 
 TABLES: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("Mission and efficiency", ("mission_success", "ego_time_loss_s", "throughput_veh_h")),
-    ("Safety", ("collisions", "tet_3s_s", "tit_3s_s2", "min_ttc_s", "hdv_emergency_brakes")),
+    ("Safety: collisions and rear-end conflicts", ("collisions", "tet_3s_s", "tit_3s_s2", "min_ttc_s")),
+    ("Safety: other drivers' braking and crossing conflicts", ("hdv_emergency_brakes", "min_pet_s")),
 )
 
 
@@ -95,13 +97,15 @@ def comparison_html(row: pd.Series, base: pd.Series | None) -> str:
 
 def outcome_html(table: pd.DataFrame, scenario: str, config: str) -> str:
     """The HTML tables (:data:`TABLES`) of one (scenario, config) group of the outcome table."""
-    return "".join(f"<h4>{html.escape(title)}</h4>" + _one_table(table, scenario, config, columns)
-                   for title, columns in TABLES)
+    parts = ((title, _one_table(table, scenario, config, columns)) for title, columns in TABLES)
+    return "".join(f"<h4>{html.escape(title)}</h4>{body}" for title, body in parts if body)
 
 
 def _one_table(table: pd.DataFrame, scenario: str, config: str, columns: tuple[str, ...]) -> str:
     group = table[(table["scenario"] == scenario) & (table["config"] == config)]
     measures = [m.column for m in OUTCOME_MEASURES if m.column in set(group["measure"]) and m.column in columns]
+    if not measures:
+        return ""
     head = "<tr><th>demand<br><small>veh/h/lane</small></th><th>planner</th>" + "".join(
         f"<th>{_HEADERS.get(m, html.escape(m))}</th>" for m in measures) + "</tr>"
     body = []

@@ -213,13 +213,16 @@ def ablation_runs(configs: Sequence[str] = ("default", "cautious", "eager"), see
 
 def report_result_sets() -> dict[str, pd.DataFrame]:
     """The three grids every report must survive: the main job's (4 planners x 3 densities x 5 seeds, one
-    failed run), a single density with 2 seeds, and an ablation study with configs (:func:`ablation_runs`)."""
+    failed run, with the newer ``min_pet_s`` column: every other run without an encounter), a single density
+    with 2 seeds, and an ablation study with configs (:func:`ablation_runs`)."""
+    main = synthetic_runs(SyntheticSpec(
+        planners=("quintic", "double-quintic", "ttc-double-quintic", "sumo"), densities=(500.0, 1000.0, 1500.0),
+        seeds=tuple(range(5)), shifts={"ttc-double-quintic": {"tet_3s_s": -0.5}},
+        failed=frozenset({("sumo", 1500.0, 3)}),
+    ))
+    main["min_pet_s"] = np.where(np.arange(len(main)) % 2 == 0, np.inf, 1.0 + (np.arange(len(main)) % 7) * 0.5)
     return {
-        "main": synthetic_runs(SyntheticSpec(
-            planners=("quintic", "double-quintic", "ttc-double-quintic", "sumo"), densities=(500.0, 1000.0, 1500.0),
-            seeds=tuple(range(5)), shifts={"ttc-double-quintic": {"tet_3s_s": -0.5}},
-            failed=frozenset({("sumo", 1500.0, 3)}),
-        )),
+        "main": main,
         "single-density": synthetic_runs(SyntheticSpec(densities=(1000.0,), seeds=(1, 2))),
         "ablation": ablation_runs(),
     }

@@ -164,3 +164,15 @@ def test_planners_are_named_together_only_when_every_shown_value_ties() -> None:
     sentence = headline(outcome_table(runs, "quintic"))[0]["conflicts"]
     assert sentence.startswith("Fewest: sumo and ttc-double-quintic, 2/4 runs with TTC below 3 s (50%, 95% CI "
                                "15%–85%), those 1 s below 3 s on average. Then: quintic 2/4 runs")
+
+
+def test_min_pet_joins_the_summary_when_the_run_table_has_it(tmp_path: Path) -> None:
+    runs = _runs_with_failures({"quintic": 0, "sumo": 0}, seeds=4)
+    assert "min_pet_s" not in set(outcome_table(runs, "quintic")["measure"])  # older tables: no PET column
+    runs["min_pet_s"] = [math.inf, 2.0, 1.0, math.inf, math.inf, 3.0, 2.0, 4.0]
+    row = outcome_table(runs, "quintic").query("planner == 'quintic' and measure == 'min_pet_s'").iloc[0]
+    assert row["estimate"] == pytest.approx((5.0 + 2.0 + 1.0 + 5.0) / 4)  # inf (no encounter) capped at 5 s
+    (tmp_path / "results").mkdir()
+    runs.to_csv(tmp_path / "results" / "summary.csv", index=False)
+    page = build_report(tmp_path / "results", tmp_path / "out" / "report.html", "quintic", options=OPTIONS).read_text()
+    assert "min PET (capped 5 s)" in page
