@@ -116,6 +116,14 @@ def _figures_html(cells: pd.DataFrame, runs: pd.DataFrame, results_dir: Path) ->
     return "".join(parts), examples
 
 
+def side_files_folder(out_html: Path, results_folder: Path) -> Path:
+    """Where the report's tables go: beside the HTML file, or, when that is the results folder itself
+    (whose ``summary.csv`` is the sweep's run table), in ``<stem>_tables/`` there, so no input is ever
+    overwritten."""
+    folder = out_html.parent
+    return folder / f"{out_html.stem}_tables" if folder.resolve() == results_folder.resolve() else folder
+
+
 def build_report(
     results_dir: str | Path,
     out_html: str | Path,
@@ -125,17 +133,16 @@ def build_report(
 ) -> Path:
     """Write the report of a results folder and return the path of the HTML file.
 
-    Raises :class:`ReportError` for bad input (see :mod:`analysis.load`) and when the output folder is
-    the results folder with a ``summary.csv`` input table (it would be overwritten).
+    Raises :class:`ReportError` for bad input (see :mod:`analysis.load`). The tables go to
+    :func:`side_files_folder`.
     """
     results = load_results(results_dir)
     require_planner(results, baseline)
     requested = require_measures(measures)
     out_path = Path(out_html)
-    out_dir = out_path.parent
-    if (out_dir / "summary.csv").resolve() == results.source.resolve():
-        raise ReportError(f"{out_path}: the report would overwrite the input table {results.source}; choose another folder")
+    out_dir = side_files_folder(out_path, results.source.parent)
     out_dir.mkdir(parents=True, exist_ok=True)
+    out_path.parent.mkdir(parents=True, exist_ok=True)
 
     runs = results.runs
     summary_measures = tuple(dict.fromkeys((*requested, *figures.FIGURE_MEASURES)))
@@ -143,7 +150,7 @@ def build_report(
     paired = paired_comparisons(runs, requested, baseline, options.confidence_level)
     outcome = outcome_table(runs, baseline, confidence_level=options.confidence_level)
     answers = headline(outcome)
-    failures = failure_table(runs, results.source.parent, out_dir)
+    failures = failure_table(runs, results.source.parent, out_path.parent)  # links relative to the HTML file
     sentences = findings(cells[cells["measure"].isin(requested)], paired, results.failed, len(runs), runs=runs)
     figures_html, examples = _figures_html(cells, runs, results.source.parent)
 

@@ -269,7 +269,10 @@ def command_report(args: argparse.Namespace) -> int:
                             measures=args.measures or DEFAULT_MEASURES)
     except ReportError as exc:
         raise InputError(str(exc)) from None
-    print(f"report written to {path}")
+    from analysis.report import side_files_folder
+    tables = side_files_folder(Path(path), Path(args.results_dir))
+    print(f"report written to {path} (its tables: {tables / 'summary.csv'}, outcome.csv, paired.csv, "
+          f"failed_runs.csv, summary.json)")
     return 0
 
 

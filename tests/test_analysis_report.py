@@ -109,8 +109,6 @@ def test_report_refuses_bad_input_before_writing(tmp_path: Path, report: tuple[P
     with pytest.raises(ReportError, match="baseline planner 'bezier' not in the data"):
         build_report(results_dir, tmp_path / "a" / "report.html", "bezier", MEASURES, OPTIONS)
     assert not (tmp_path / "a").exists()
-    with pytest.raises(ReportError, match="would overwrite the input table"):
-        build_report(results_dir, results_dir / "report.html", "quintic", MEASURES, OPTIONS)
     with pytest.raises(ReportError, match="unknown measure"):
         build_report(results_dir, tmp_path / "b" / "report.html", "quintic", ("speed",), OPTIONS)
 
@@ -264,3 +262,19 @@ def test_every_figure_uses_the_planner_colours_and_unit_labels() -> None:
     exposure = exposure_figure(runs, colours)
     assert [axis.get_ylabel() for axis in exposure.axes] == ["share of runs with TET@3s > 0", "TET@3s of exposed runs [s]"]
     assert all(axis.get_xlabel() == "demand [veh/h/lane]" for axis in exposure.axes)
+
+
+def test_a_report_written_into_the_results_folder_leaves_its_tables_untouched(tmp_path: Path,
+                                                                              report: tuple[Path, Path]) -> None:
+    """``cosim report RES -o RES/report.html``: the sweep's summary.csv/parquet stay byte-identical; the
+    report's own tables go to RES/report_tables/ (issue 16)."""
+    import shutil
+    results_dir = tmp_path / "results"
+    shutil.copytree(report[0], results_dir)
+    inputs = {path.name: path.read_bytes() for path in results_dir.iterdir() if path.is_file()}
+    html = build_report(results_dir, results_dir / "report.html", "quintic", MEASURES, OPTIONS)
+    assert html == results_dir / "report.html" and html.is_file()
+    for name, content in inputs.items():
+        assert (results_dir / name).read_bytes() == content, name
+    assert (results_dir / "report_tables" / "summary.csv").is_file()
+    assert (results_dir / "report_tables" / "outcome.csv").is_file()
