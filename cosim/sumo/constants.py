@@ -39,6 +39,11 @@ LC_SAFETY_RESPECT_GAPS = 2           # respect others' speed / brake gaps, adapt
 LC_SAFETY_RESPECT_GAPS_NO_ADAPT = 3  # respect others' speed / brake gaps, no speed adaptation
 
 LANE_CHANGE_MODE_ALL_OFF = 0   # no autonomous changes at all; TraCI lateral commands ignore others (our ego)
+# A waiting ego that asks for a discretionary change (DESIGN 8): no autonomous changes (bits 0-7 = 0), TraCI
+# requests respect the others' gaps (bits 8-9 = 2). With ``changeLane(ego, target, 1.0)`` every waiting
+# step SL2015 advises the target-lane blockers to open a gap. Never bits 8-9 = 0 or 1: SUMO then cuts in
+# itself (one probe collided).
+LANE_CHANGE_MODE_ASK = LC_SAFETY_RESPECT_GAPS << LC_SHIFT_SAFETY  # = 512
 LANE_CHANGE_MODE_DEFAULT = (   # = 1621 = 0b011001010101, SUMO's default
     (LC_FIELD_UNLESS_TRACI << LC_SHIFT_STRATEGIC)
     | (LC_FIELD_UNLESS_TRACI << LC_SHIFT_COOPERATIVE)
@@ -53,6 +58,11 @@ STEP_LENGTH_S = 0.1            # [s] simulation step of every controlled run
 LATERAL_RESOLUTION_M = 0.8     # [m] sublane width; must exceed (lane width - vehicle width) / 2 (DESIGN 4)
 EGO_MAX_SPEED_LAT_M_S = 10.0   # [m/s] ego vType maxSpeedLat: above any planned peak lateral speed
 EGO_LC_ACCEL_LAT_M_S2 = 100.0  # [m/s2] ego lcAccelLat: maxSpeedLat / step length, so a step can reach it
+EGO_LC_STRATEGIC = 10.0        # [-] ego laneChangeModel.lcStrategic: SUMO deems a route-needed change
+#                                urgent at once, so target-lane drivers start opening a gap at once (DESIGN 8)
+ASK_MAX_SPEED_LAT_M_S = 1e-6   # [m/s] ego maxSpeedLat while it asks for a discretionary change: SUMO
+#                                computes and advertises the change but cannot execute it itself
+ASK_DURATION_S = 1.0           # [s] duration of the changeLane request renewed every waiting step
 
 
 def controlled_run_options(

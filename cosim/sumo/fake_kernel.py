@@ -9,7 +9,9 @@ SUMO's Euler update (``front += v_next * dt``). Nobody reacts to anybody: it is 
 controller's perception, planning and tracking, not a traffic model.
 
 Bodies stay aligned with the road (heading 0, also while moving sideways); collisions are overlaps of
-these axis-aligned rectangles; vehicles arrive when the front bumper
+these axis-aligned rectangles; a lane listed in ``FakeRoad.lane_end_m`` ends at that x (``lane_ends``
+reports it; nothing stops a vehicle there: the controller must); ``ask_for_gap`` calls are recorded in
+``FakeKernel.gap_requests``, and nobody reacts to them; vehicles arrive when the front bumper
 reaches the road end; induction loops ``(lane_index, position_m)`` count front bumpers crossing them.
 """
 
@@ -24,6 +26,7 @@ from cosim.sumo.constants import EGO_MAX_SPEED_LAT_M_S
 from cosim.sumo.kernel import Collision, NeighbourState, RunOptions, VehicleState, lane_centre_offset
 
 DEFAULT_MAX_SPEED_LAT_M_S = 1.0  # [m/s] SUMO's default vType maxSpeedLat
+LATERAL_TOLERANCE_M = 1e-6  # [m] a lateral command below this is sent as exactly 0.0 (as LibsumoKernel does)
 
 
 @dataclass(frozen=True)
@@ -35,6 +38,8 @@ class FakeRoad:
     length_m: float = 1000.0
     edge_id: str = "road"
     speed_limit_m_s: float = 50.0
+    lane_end_m: tuple[tuple[int, float], ...] = ()  # (lane index, x [m]) of lanes that end before the road
+    #                                               does (an acceleration lane); the others run to its end
 
 
 @dataclass(frozen=True)
@@ -80,6 +85,8 @@ class FakeKernel:
         self._arrived: tuple[str, ...] = ()
         self._departed: tuple[str, ...] = ()
         self._loop_counts = {loop: 0 for loop in self.loops}
+        self.last_shift_m = 0.0  # [m] the lateral move the last track() commanded
+        self.gap_requests: list[tuple[float, int | None, bool]] = []  # (time [s], target lane, discretionary)
 
     # --- lifecycle and stepping ------------------------------------------------------------------------------
     def start(self, run: RunOptions) -> None:
@@ -245,9 +252,12 @@ class FakeKernel:
         return lane_centre_offset(widths, reference_lane_index, ego.lane_index) + ego.lateral_offset_m
 
     def lane_ends(self, ego_id: str) -> tuple[float, ...]:
-        """Every lane of the fake road runs to the road end: all ``inf``."""
-        self._vehicle(ego_id)
-        return (math.inf,) * self.road.lane_count
+        """Per lane: distance [m] from the front bumper to the end of a lane in ``FakeRoad.lane_end_m``
+        (0 once past it), ``inf`` for the lanes that run to the road end."""
+        front = self._vehicle(ego_id).front_x_m
+        ends = dict(self.road.lane_end_m)
+        return tuple(max(0.0, ends[lane] - front) if lane in ends else math.inf
+                     for lane in range(self.road.lane_count))
 
     def collisions(self) -> tuple[Collision, ...]:
         """Body overlaps after the last step (repeated while they last, as in SUMO)."""
@@ -275,8 +285,10 @@ class FakeKernel:
         return len(speeds), (sum(speeds) / len(speeds) if speeds else math.nan)
 
     def distance_to_lane_end_m(self, ego_id: str) -> float:
-        """Distance [m] from the front bumper to the road end."""
-        return max(0.0, self.road.length_m - self._vehicle(ego_id).front_x_m)
+        """Distance [m] from the front bumper to the end of its lane (the road end, or the lane's own)."""
+        vehicle = self._vehicle(ego_id)
+        end = dict(self.road.lane_end_m).get(self._lane_index(vehicle.centre_y_m), self.road.length_m)
+        return max(0.0, end - vehicle.front_x_m)
 
     def speed_limit_m_s(self, ego_id: str) -> float:
         """The road's speed limit [m/s] (not enforced: nobody in the fake kernel drives by itself)."""
@@ -292,6 +304,11 @@ class FakeKernel:
         """Raise the vehicle's lateral speed limit to ``max_lateral_speed_m_s`` [m/s]."""
         self._vehicle(ego_id).max_speed_lat_m_s = float(max_lateral_speed_m_s)
 
+    def ask_for_gap(self, ego_id: str, target_lane_index: int | None, *, discretionary: bool) -> None:
+        """Recorded in ``gap_requests`` (time, target lane, discretionary); nobody reacts."""
+        self._vehicle(ego_id)
+        self.gap_requests.append((self._time_s, target_lane_index, bool(discretionary)))
+
     def set_ego_speed(self, ego_id: str, speed_m_s: float) -> None:
         """Speed [m/s] from the next step on (clamped at 0), held until changed."""
         self._vehicle(ego_id).commanded_speed_m_s = max(0.0, float(speed_m_s))
@@ -304,4 +321,6 @@ class FakeKernel:
         """Command the next step: odometer to ``s_next_m`` [m], offset from the reference lane to ``d_next_m``."""
         ego = self.ego_state(ego_id)
         self.set_ego_speed(ego_id, (s_next_m - ego.distance_m) / self._dt)
-        self.shift_ego_laterally(ego_id, d_next_m - self.offset_from_lane(ego_id, reference_lane_index))
+        shift = d_next_m - self.offset_from_lane(ego_id, reference_lane_index)
+        self.last_shift_m = 0.0 if abs(shift) < LATERAL_TOLERANCE_M else shift
+        self.shift_ego_laterally(ego_id, self.last_shift_m)

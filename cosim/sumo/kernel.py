@@ -169,7 +169,17 @@ class SimulationKernel(Protocol):
 
     def take_over(self, ego_id: str, *, max_lateral_speed_m_s: float = ...) -> None:
         """Hand the vehicle to the controller (once, after insertion): speed mode 0, lane-change mode 0,
-        ``maxSpeedLat`` and ``lcAccelLat`` high enough that :meth:`track` is followed exactly."""
+        ``maxSpeedLat`` and ``lcAccelLat`` high enough that :meth:`track` is followed exactly, and
+        ``lcStrategic`` high (SUMO's drivers help a route-needed change at once, DESIGN 8)."""
+
+    def ask_for_gap(self, ego_id: str, target_lane_index: int | None, *, discretionary: bool) -> None:
+        """While the ego waits to change into lane ``target_lane_index`` of its edge, call this every step:
+        SUMO's drivers then open a gap for it (DESIGN 8). A route-needed change (``discretionary`` false)
+        needs nothing beyond an exactly-zero lateral command while waiting (:meth:`track` sends one) and
+        the high ``lcStrategic`` of :meth:`take_over`; a discretionary one is requested from SUMO
+        (lane-change mode 512 + ``changeLane``) with the ego's ``maxSpeedLat`` lowered so that SUMO cannot
+        execute it. ``None``: stop asking (the normal lateral limits and lane-change mode 0 return); call it
+        before the :meth:`track` of the step in which the manoeuvre starts."""
 
     def set_ego_speed(self, ego_id: str, speed_m_s: float) -> None:
         """Longitudinal speed for the next step [m/s]."""
@@ -185,7 +195,9 @@ class SimulationKernel(Protocol):
     def track(self, ego_id: str, s_next_m: float, d_next_m: float, reference_lane_index: int) -> None:
         """Command the next step so that afterwards ``distance_m == s_next_m`` and
         ``offset_from_lane(ego, reference_lane_index) == d_next_m``; call before :meth:`step`, every step
-        (the speed holds, the lateral move does not). On an internal edge the lateral position is held."""
+        (the speed holds, the lateral move does not). On an internal edge the lateral position is held. A lateral
+        move below 1e-6 m is sent as exactly 0.0: SUMO's drivers help a waiting ego only while its lateral
+        command is exactly zero (DESIGN 8)."""
 
     def collisions(self) -> tuple[Collision, ...]:
         """Collisions SUMO reported in the last step (not deduplicated)."""

@@ -38,7 +38,11 @@ import numpy as np
 
 from cosim.errors import InputError, SimulationError
 from cosim.sumo.constants import (
+    ASK_DURATION_S,
+    ASK_MAX_SPEED_LAT_M_S,
     EGO_LC_ACCEL_LAT_M_S2,
+    EGO_LC_STRATEGIC,
+    LANE_CHANGE_MODE_ASK,
     EGO_MAX_SPEED_LAT_M_S,
     LANE_CHANGE_MODE_ALL_OFF,
     SPEED_MODE_ALL_CHECKS_OFF,
@@ -126,6 +130,8 @@ class LibsumoKernel:
         self._loops: tuple[str, ...] = ()
         self._loop_previous: dict[str, frozenset[str]] = {}
         self._loop_counts: dict[str, int] = {}
+        self._max_speed_lat: dict[str, float] = {}  # ego id -> maxSpeedLat [m/s] set by take_over
+        self._asking: set[str] = set()  # egos asking SUMO for a discretionary change (ask_for_gap)
 
     # --- lifecycle -----------------------------------------------------------------------------------------
     def command_line(self, run: RunOptions) -> list[str]:
@@ -523,13 +529,16 @@ class LibsumoKernel:
     @_sumo_errors
     def take_over(self, ego_id: str, *, max_lateral_speed_m_s: float = EGO_MAX_SPEED_LAT_M_S) -> None:
         """Speed mode 0, lane-change mode 0, ``maxSpeedLat`` = ``max_lateral_speed_m_s`` [m/s] and
-        ``lcAccelLat`` = that / step length [m/s2], so a planned lateral move is done in one step.
+        ``lcAccelLat`` = that / step length [m/s2], so a planned lateral move is done in one step;
+        ``lcStrategic`` = ``EGO_LC_STRATEGIC`` (drivers help a route-needed change at once, DESIGN 8).
         Without the sublane model only the two modes are set (longitudinal control only)."""
         vehicle = self._require().vehicle
         vehicle.setSpeedMode(ego_id, SPEED_MODE_ALL_CHECKS_OFF)
         vehicle.setLaneChangeMode(ego_id, LANE_CHANGE_MODE_ALL_OFF)
         if not self._sublane:
             return
+        vehicle.setParameter(ego_id, "laneChangeModel.lcStrategic", repr(EGO_LC_STRATEGIC))
+        self._max_speed_lat[ego_id] = float(max_lateral_speed_m_s)
         vehicle.setMaxSpeedLat(ego_id, max_lateral_speed_m_s)
         accel_lat = max(EGO_LC_ACCEL_LAT_M_S2, max_lateral_speed_m_s / self._step_length_s)
         vehicle.setParameter(ego_id, "laneChangeModel.lcAccelLat", repr(accel_lat))
@@ -572,6 +581,26 @@ class LibsumoKernel:
         self._require().vehicle.setSpeedMode(ego_id, SPEED_MODE_DEFAULT if respect else SPEED_MODE_ALL_CHECKS_OFF)
 
     @_sumo_errors
+    def ask_for_gap(self, ego_id: str, target_lane_index: int | None, *, discretionary: bool) -> None:
+        """Every waiting step (see the protocol): for a discretionary change lane-change mode 512,
+        ``maxSpeedLat`` 1e-6 m/s and ``changeLane(ego, target, 1 s)``; a route-needed one needs no call to
+        SUMO. ``None`` (or a route-needed change after a discretionary one) restores mode 0 and the lateral
+        limit of :meth:`take_over`. Without the sublane model nothing is asked."""
+        if not self._sublane:
+            return
+        vehicle = self._require().vehicle
+        if target_lane_index is not None and discretionary:
+            if ego_id not in self._asking:
+                vehicle.setLaneChangeMode(ego_id, LANE_CHANGE_MODE_ASK)
+                vehicle.setMaxSpeedLat(ego_id, ASK_MAX_SPEED_LAT_M_S)
+                self._asking.add(ego_id)
+            vehicle.changeLane(ego_id, int(target_lane_index), ASK_DURATION_S)
+        elif ego_id in self._asking:
+            self._asking.discard(ego_id)
+            vehicle.setLaneChangeMode(ego_id, LANE_CHANGE_MODE_ALL_OFF)
+            vehicle.setMaxSpeedLat(ego_id, self._max_speed_lat.get(ego_id, EGO_MAX_SPEED_LAT_M_S))
+
+    @_sumo_errors
     def set_ego_speed(self, ego_id: str, speed_m_s: float) -> None:
         """Speed [m/s] for the next step (clamped at 0: SUMO reads a negative speed as 'release control')."""
         self._require().vehicle.setSpeed(ego_id, max(0.0, float(speed_m_s)))
@@ -583,11 +612,14 @@ class LibsumoKernel:
 
     def track(self, ego_id: str, s_next_m: float, d_next_m: float, reference_lane_index: int) -> None:
         """Command the next step: odometer to ``s_next_m`` [m], offset from lane ``reference_lane_index`` to
-        ``d_next_m`` [m]. On a junction's internal edge the lateral position is held."""
+        ``d_next_m`` [m]. On a junction's internal edge the lateral position is held; a move below
+        ``LATERAL_TOLERANCE_M`` is sent as exactly 0.0 (DESIGN 8)."""
         ego = self.ego_state(ego_id)
         self.set_ego_speed(ego_id, (s_next_m - ego.distance_m) / self._step_length_s)
         d_now = self.offset_from_lane(ego_id, reference_lane_index)
         shift = 0.0 if math.isnan(d_now) else d_next_m - d_now
+        if abs(shift) < LATERAL_TOLERANCE_M:
+            shift = 0.0  # exactly: any leftover (even 1e-15 m) stops SUMO's drivers helping (DESIGN 8)
         if not self._sublane and abs(shift) > LATERAL_TOLERANCE_M:
             raise SimulationError("lateral tracking needs the sublane model (RunOptions.lateral_resolution_m)")
         self.shift_ego_laterally(ego_id, shift)
