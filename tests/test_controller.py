@@ -91,16 +91,24 @@ def test_gap_acceptance_waits_for_the_vehicle_alongside() -> None:
     blocker_speed = EGO_SPEED_M_S + 1.0  # [m/s]
     kernel = start_kernel(("blocker", 1, EGO_DEPART_M - 2.0, blocker_speed))
     controller = EgoController(kernel, "quintic", parameters(), LaneMission("ego", 1))
-    overlaps = run(controller, kernel, 16.0)
+    overlaps: list[str] = []
+    blocker_lead_m: list[float] = []  # [m] blocker's rear ahead of the ego's front, per step before it
+    for _ in range(round(16.0 / DT_S)):
+        blocker, ego = kernel.ego_state("blocker"), kernel.ego_state("ego")
+        blocker_lead_m.append((blocker.lane_pos_m - blocker.length_m) - ego.lane_pos_m)
+        controller.step()
+        overlaps += [c.victim_id for c in kernel.collisions()] + overlapping_bodies(kernel)
     assert not overlaps
     states = [row["planner_state"] for row in controller.rows]
     started = next(i for i, row in enumerate(controller.rows) if row["replanned"])
     assert started > 0 and set(states[:started]) == {"yield"}
-    # the change starts only once the blocker's rear will clear the ego's front before lateral overlap:
-    # it needs to gain at least 2 m + 5 m (its length) minus what it gains before the bodies overlap
-    # laterally (|d - 3.2| < 1.8 m, i.e. d > 1.4 m, reached at u = 0.4569 of the quintic, 1.83 s)
-    overlap_s = 0.4569 * DURATION_S
-    assert controller.rows[started]["time_s"] - controller.rows[0]["time_s"] >= 7.0 - overlap_s - 0.2
+    # the change starts only once the blocker's rear clears the ego's front before the bodies overlap
+    # laterally (|d - 3.2| < 1.8 m, i.e. d > 1.4 m, reached at u = 0.4569 of the quintic, 1.83 s); the ego
+    # may drop back while it waits (gap alignment), so this is checked on the executed motion
+    overlap_step = started + round(0.4569 * DURATION_S / DT_S)
+    assert blocker_lead_m[overlap_step] > 0.0
+    # while waiting, the ego aligned with the gap behind the faster blocker (it dropped back)
+    assert controller.rows[started]["speed_m_s"] < EGO_SPEED_M_S - 1.0
     assert kernel.ego_state("ego").lane_index == 1 and controller.mission_success
 
 

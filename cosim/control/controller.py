@@ -39,8 +39,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from cosim.control.longitudinal import LongitudinalParameters, next_speed
-from cosim.control.mission import LaneMission, Mission
+from cosim.control.gaps import GapChoice, GapParameters, alignment_acceleration, choose_gap, follower_braking
+from cosim.control.longitudinal import LongitudinalParameters, idm_acceleration, leaders, next_speed
+from cosim.control.mission import LaneMission, Mission, route_lane
 from cosim.control.perception import AccelerationFilter, perceive, usable
 from cosim.errors import InputError, PlanningError
 from cosim.planning import EgoState, ObstacleState, PlannerParameters, PlanRequest, lane_change, make_planner
@@ -54,6 +55,7 @@ from cosim.sumo.kernel import NeighbourState, SimulationKernel, VehicleState, la
 
 RECENTRE_TOLERANCE_M = 0.05  # [m] without a plan, an ego further than this from its lane centre re-centres
 CREEP_SPEED_M_S = 1.0  # [m/s] below this a running lateral plan is paused ("hold")
+LANE_END_CHANGE_MARGIN_M = 1.0  # [m] during a manoeuvre at a lane end the ego may drive to this short of it
 MIN_PLANNING_SPEED_M_S = 0.5  # [m/s] below this the ego does not start or replan a lateral manoeuvre (except
 #                               to leave a lane that ends: a stuck merger plans as if at this speed)
 
@@ -79,8 +81,9 @@ class ControllerParameters:
     neighbour_radius_m: float = 150.0       # [m] perception range around the ego's centre
     max_lateral_speed_m_s: float = EGO_MAX_SPEED_LAT_M_S  # [m/s] handed to SimulationKernel.take_over
     speed_limit_factor: float = 0.9         # [-] desired speed = min(longitudinal desired, factor x limit)
-    respect_right_of_way_m: float = 0.0    # [m] SUMO's right of way caps the ego's speed this close to the
-                                           # end of its lane and on internal (junction) edges; 0 = never
+    respect_right_of_way_m: float = 50.0   # [m] SUMO's right of way and signals cap the ego's speed this close
+                                           # to the end of its lane and on internal (junction) edges; 0 = never
+    gaps: GapParameters = field(default_factory=GapParameters)  # gap selection and acceptance (MOBIL)
 
     def __post_init__(self) -> None:
         for name in ("lane_change_duration_s", "replan_interval_s", "min_replan_duration_s", "check_step_s",
@@ -111,6 +114,7 @@ class ActivePlan:
     edge_id: str = ""
     shift_m: float = 0.0
     origin_d_m: float = 0.0
+    given_up_d_m: float | None = None  # [m] an abort's: the target of the change it gave up (to resume)
 
     @property
     def aborting(self) -> bool:
@@ -125,6 +129,15 @@ class ActivePlan:
 
     def remaining_s(self, time_s: float) -> float:
         return self.trajectory.end_time - (time_s - self.start_time_s)
+
+    def crossing_time_s(self, time_s: float, half_lane_width_m: float) -> float:
+        """Plan time [s] from ``time_s`` until the offset is more than ``half_lane_width_m`` [m] from the
+        origin lane's centre (the centre has left that lane); the remaining time if it never is."""
+        t = time_s - self.start_time_s
+        times = np.linspace(t, self.trajectory.end_time, 41)
+        out = np.abs(np.asarray(self.trajectory.d(times), dtype=float) + self.shift_m - self.origin_d_m) \
+            > half_lane_width_m
+        return float(times[np.argmax(out)] - t) if out.any() else max(self.remaining_s(time_s), 0.0)
 
 
 def feasible_duration_s(nominal_s: float, lateral_distance_m: float, speed_m_s: float,
@@ -194,9 +207,12 @@ class EgoController:
         self._taken_over = False
         self._respecting = False
         self._ego_accel_m_s2 = 0.0
+        self._free_accel_m_s2 = 0.0  # [m/s2] the IDM acceleration without gap alignment, this step
         self._acceleration_filter = AccelerationFilter(parameters.acceleration_filter_s)
         self._accelerations: dict[str, float] = {}
         self._next_gap_try_s = -math.inf
+        self._asking = False  # the ego asked SUMO's drivers for a gap last step (kernel.ask_for_gap)
+        self.gap_choice: GapChoice | None = None  # the gap chosen this step while waiting (None: none)
 
     @property
     def t_safe_s(self) -> float:
@@ -232,6 +248,11 @@ class EgoController:
         self.last_neighbours = sensed
         self._accelerations = self._acceleration_filter.update(neighbours, dt)
         self._ego_accel_m_s2 = vehicle.accel_m_s2
+        longitudinal = self._longitudinal(vehicle)
+        self._free_accel_m_s2 = idm_acceleration(vehicle.speed_m_s, leaders(
+            neighbours, vehicle.length_m, vehicle.width_m, longitudinal.lateral_margin_m,
+            merge_horizon_s=longitudinal.merge_horizon_s, ego_lateral_speed_m_s=vehicle.lateral_speed_m_s),
+            longitudinal)
         replanned = fallback = False
 
         if self._plan is not None and self._plan.remaining_s(now) <= 1e-9:
@@ -246,11 +267,25 @@ class EgoController:
             self.mission.update(now, vehicle, neighbours, lane_ends)
         on_road = not math.isnan(offset)
         target = self.mission.target_lane(vehicle, neighbours, lane_ends) if on_road else None
+        lane_ending = vehicle.lane_index < len(lane_ends) and math.isfinite(lane_ends[vehicle.lane_index])
+        lane_end = lane_ends[vehicle.lane_index] if lane_ending else math.inf
+        waiting_for: int | None = None  # the lane the ego waits to change into (it asks SUMO's drivers)
+        self.gap_choice = None
 
         if on_road and self._plan is None and target is not None and vehicle.lane_index != target:
-            lane_ending = vehicle.lane_index < len(lane_ends) and math.isfinite(lane_ends[vehicle.lane_index])
-            if now + 1e-9 >= self._next_gap_try_s and (vehicle.speed_m_s >= MIN_PLANNING_SPEED_M_S or lane_ending):
-                replanned, fallback = self._try_start(vehicle, neighbours, offset, now, target)
+            next_lane = self._next_lane(vehicle, target)
+            if next_lane is not None:
+                self.gap_choice = self._choose_gap(vehicle, neighbours, offset, next_lane, lane_end)
+                if now + 1e-9 >= self._next_gap_try_s and (vehicle.speed_m_s >= MIN_PLANNING_SPEED_M_S or lane_ending):
+                    replanned, fallback = self._try_start(vehicle, neighbours, offset, now, next_lane)
+                if self._plan is None:
+                    waiting_for = next_lane
+        elif on_road and self._plan is not None and self._plan.aborting:
+            # an abort is a bounded manoeuvre back to the lane it left (never replanned), but it gives way to
+            # a new attempt as soon as the gap it left is acceptable again ("hold" never lasts while a gap
+            # is open); at a lane end even at rest, as a zipper merge
+            if target is not None and target != vehicle.lane_index or lane_ending:
+                replanned, fallback = self._try_resume(vehicle, neighbours, offset, now, lane_ending)
         elif on_road and self._plan is not None:
             replanned, fallback = self._maybe_replan(vehicle, neighbours, offset, now)
         elif on_road and self._plan is None and abs(offset) > RECENTRE_TOLERANCE_M \
@@ -262,21 +297,13 @@ class EgoController:
             # instead of stopping in one step
             self._plan.start_time_s += dt * (1.0 - max(vehicle.speed_m_s, 0.0) / CREEP_SPEED_M_S)
             self.state = "hold"
+        if on_road and (waiting_for is not None or self._asking):
+            kernel.ask_for_gap(ego_id, waiting_for, discretionary=route_lane(vehicle, lane_ends) is None)
+            self._asking = waiting_for is not None
 
         plan_d = self._plan.d_at(now) if self._plan else 0.0
         d_next = self._plan.d_at(now + dt) if self._plan else 0.0
-        lane_end = lane_ends[vehicle.lane_index] if vehicle.lane_index < len(lane_ends) else math.inf
-        if self._plan is not None and not self._plan.aborting and math.isfinite(lane_end):
-            # leaving an ending lane: the stop at its end is lifted once the change can be finished before it
-            # (the centre, which decides SUMO's lane, crosses the line about half-way through the change)
-            if 0.5 * self._plan.remaining_s(now) * vehicle.speed_m_s <= lane_end:
-                lane_end = math.inf
-        longitudinal = p.longitudinal
-        limit = p.speed_limit_factor * kernel.speed_limit_m_s(ego_id)
-        if limit < longitudinal.desired_speed_m_s:
-            longitudinal = replace(longitudinal, desired_speed_m_s=limit)
-        speed = next_speed(vehicle.speed_m_s, neighbours, vehicle.length_m, vehicle.width_m, longitudinal, dt,
-                           stop_distance_m=lane_end)
+        speed = self._speed(vehicle, neighbours, lane_end, now, waiting=waiting_for is not None)
         if p.respect_right_of_way_m > 0.0:
             near_junction = not on_road or kernel.distance_to_lane_end_m(ego_id) <= p.respect_right_of_way_m
             if near_junction != self._respecting:
@@ -288,6 +315,59 @@ class EgoController:
         row = self._row(vehicle, now, offset, plan_d, replanned, fallback)
         self.rows.append(row)
         return row
+
+    def _speed(self, vehicle: VehicleState, neighbours: tuple[NeighbourState, ...], lane_end: float, now: float,
+               *, waiting: bool) -> float:
+        """Speed [m/s] for the next step: the IDM of :mod:`cosim.control.longitudinal` at the desired speed
+        ``speed_limit_factor`` x the lane's limit (capped by ``longitudinal.desired_speed_m_s``), the stop
+        before the end of an ending lane, the alignment with the chosen gap while waiting, and the creep of
+        a change out of an ending lane at (almost) rest."""
+        p, plan = self.parameters, self._plan
+        longitudinal = self._longitudinal(vehicle)
+        changing_out = plan is not None and not plan.aborting and math.isfinite(lane_end)
+        stop = lane_end
+        if plan is not None and math.isfinite(lane_end):
+            # a manoeuvre near the end of an ending lane (a change, or an abort that will retry) may use the
+            # lane up to LANE_END_CHANGE_MARGIN_M before its end
+            longitudinal = replace(longitudinal, lane_end_margin_m=LANE_END_CHANGE_MARGIN_M)
+        if changing_out:
+            # leaving an ending lane: the stop at its end is lifted once the centre (which decides SUMO's
+            # lane) will have crossed the line before it, at no less than creep speed (at rest it never is);
+            # until then the ego may use the lane up to LANE_END_CHANGE_MARGIN_M before its end
+            crossing = plan.crossing_time_s(now, self._half_lane_width(vehicle))
+            if max(vehicle.speed_m_s, CREEP_SPEED_M_S) * crossing <= lane_end - LANE_END_CHANGE_MARGIN_M:
+                stop = math.inf
+        cap = alignment_acceleration(self.gap_choice, vehicle.speed_m_s, p.gaps) if waiting else math.inf
+        speed = next_speed(vehicle.speed_m_s, neighbours, vehicle.length_m, vehicle.width_m, longitudinal,
+                           self.kernel.step_length_s, stop_distance_m=stop, accel_cap_m_s2=cap,
+                           ego_lateral_speed_m_s=vehicle.lateral_speed_m_s)
+        if changing_out and speed < CREEP_SPEED_M_S and math.isfinite(stop):
+            # zipper: a change out of an ending lane started at (almost) rest creeps on, so that its lateral
+            # clock runs, as long as no leader is close and the lane end leaves room
+            room = stop - LANE_END_CHANGE_MARGIN_M
+            free = idm_acceleration(vehicle.speed_m_s, leaders(
+                neighbours, vehicle.length_m, vehicle.width_m, longitudinal.lateral_margin_m,
+                merge_horizon_s=longitudinal.merge_horizon_s, ego_lateral_speed_m_s=vehicle.lateral_speed_m_s),
+                longitudinal) > -longitudinal.comfortable_decel_m_s2
+            if free and room > 0.0:
+                creep = min(CREEP_SPEED_M_S, vehicle.speed_m_s + longitudinal.max_accel_m_s2 * self.kernel.step_length_s,
+                            math.sqrt(2.0 * longitudinal.stop_decel_m_s2 * room))
+                speed = max(speed, creep)
+        return speed
+
+    def _longitudinal(self, vehicle: VehicleState) -> LongitudinalParameters:
+        """The speed controller's parameters with the desired speed of the ego's lane now: its limit times
+        ``speed_limit_factor``, capped by ``longitudinal.desired_speed_m_s``."""
+        p = self.parameters
+        desired = min(p.longitudinal.desired_speed_m_s,
+                      p.speed_limit_factor * self.kernel.speed_limit_m_s(vehicle.vehicle_id))
+        return replace(p.longitudinal, desired_speed_m_s=desired)
+
+    def _half_lane_width(self, vehicle: VehicleState) -> float:
+        plan = self._plan
+        widths = self.kernel.lane_widths(vehicle.edge_id)
+        index = plan.reference_lane_index if plan is not None else vehicle.lane_index
+        return 0.5 * widths[min(index, len(widths) - 1)]
 
     # --- decisions -----------------------------------------------------------------------------------------
     def _ego(self, vehicle, offset: float, lateral: tuple[float, float] = (0.0, 0.0)) -> EgoState:
@@ -301,22 +381,59 @@ class EgoController:
         result = self.planner.plan(PlanRequest(ego, lane_change(target_d, duration), obstacles))
         self.plans_made += 1
         trajectory = result.trajectory
-        ttc = predicted_min_ttc(trajectory, obstacles, ego, start_s=0.0, min_gap_m=self.parameters.min_gap_m,
-                                ego_accel_m_s2=self._ego_accel_m_s2,
-                                end_s=trajectory.end_time + self.parameters.check_after_s,
-                                step_s=self.parameters.check_step_s)
+        # the ego's acceleration over the plan: the one it has, or the one the speed controller will give
+        # it once the manoeuvre runs (no gap alignment then): the smaller TTC of the two counts
+        ttc = min(predicted_min_ttc(trajectory, obstacles, ego, start_s=0.0, min_gap_m=self.parameters.min_gap_m,
+                                    ego_accel_m_s2=accel, end_s=trajectory.end_time + self.parameters.check_after_s,
+                                    step_s=self.parameters.check_step_s)
+                  for accel in {self._ego_accel_m_s2, self._free_accel_m_s2})
         self.last_plan_ttc_s = ttc
         return trajectory, ttc
 
-    def _try_start(self, vehicle, neighbours, offset: float, now: float, target: int) -> tuple[bool, bool]:
-        """Gap acceptance for the next lane towards lane ``target``; returns (replanned, fallback)."""
+    def _next_lane(self, vehicle: VehicleState, target: int) -> int | None:
+        """The next lane towards lane ``target`` (one lane per manoeuvre); None when the edge lacks it."""
+        next_lane = vehicle.lane_index + (1 if target > vehicle.lane_index else -1)
+        return next_lane if 0 <= next_lane < len(self.kernel.lane_widths(vehicle.edge_id)) else None
+
+    def _choose_gap(self, vehicle: VehicleState, neighbours, offset: float, next_lane: int,
+                    lane_end: float) -> GapChoice | None:
+        """The gap of lane ``next_lane`` to align with (:func:`cosim.control.gaps.choose_gap`)."""
+        p = self.parameters
+        widths = self.kernel.lane_widths(vehicle.edge_id)
+        target_d = lane_centre_offset(widths, vehicle.lane_index, next_lane)
+        limit = min(p.longitudinal.desired_speed_m_s,
+                    p.speed_limit_factor * self.kernel.speed_limit_m_s(vehicle.vehicle_id))
+        duration = feasible_duration_s(p.lane_change_duration_s, target_d - offset,
+                                       max(vehicle.speed_m_s, MIN_PLANNING_SPEED_M_S), p.planner)
+        return choose_gap(perceive(neighbours, offset, self._accelerations), ego_length_m=vehicle.length_m,
+                          ego_speed_m_s=vehicle.speed_m_s, max_speed_m_s=limit, target_d_m=target_d,
+                          lane_width_m=widths[next_lane], lane_end_m=lane_end, change_duration_s=duration,
+                          parameters=p.gaps)
+
+    def _new_follower_braking(self, vehicle: VehicleState, obstacles: tuple[ObstacleState, ...],
+                              target_d: float, lane_width: float) -> float:
+        """Deceleration [m/s2] the nearest vehicle behind the ego in the lane centred at ``target_d`` [m]
+        must apply once the ego is in front of it (MOBIL's safety criterion, ``cosim.control.gaps``)."""
+        behind = [o for o in obstacles if abs(o.d - target_d) < 0.5 * lane_width and o.s <= 0.0]
+        if not behind:
+            return 0.0
+        follower = max(behind, key=lambda o: o.s)
+        gap = -follower.s - 0.5 * (vehicle.length_m + follower.length)
+        return follower_braking(follower.speed, gap, vehicle.speed_m_s, self.parameters.gaps.follower)
+
+    def _acceptable(self, vehicle: VehicleState, obstacles: tuple[ObstacleState, ...], ttc: float,
+                    target_d: float, lane_width: float) -> bool:
+        """Gap acceptance of a change plan with predicted minimum TTC ``ttc`` [s]: TTC >= T_safe +
+        ``accept_margin_s`` and the new follower need not brake harder than ``gaps.safe_braking_m_s2``."""
+        if ttc < self.t_safe_s + self.parameters.accept_margin_s:
+            return False
+        braking = self._new_follower_braking(vehicle, obstacles, target_d, lane_width)
+        return braking <= self.parameters.gaps.safe_braking_m_s2
+
+    def _try_start(self, vehicle, neighbours, offset: float, now: float, next_lane: int) -> tuple[bool, bool]:
+        """Gap acceptance for lane ``next_lane``; returns (replanned, fallback)."""
         reference = vehicle.lane_index
         widths = self.kernel.lane_widths(vehicle.edge_id)
-        step_towards = 1 if target > reference else -1
-        next_lane = reference + step_towards
-        if not 0 <= next_lane < len(widths):
-            self.state = "keep"
-            return False, False
         target_d = lane_centre_offset(widths, reference, next_lane)
         ego = self._ego(vehicle, offset)
         obstacles = perceive(neighbours, offset, self._accelerations)
@@ -328,12 +445,61 @@ class EgoController:
         except PlanningError:
             self.state = "keep"
             return False, True
-        if ttc < self.t_safe_s + self.parameters.accept_margin_s:
+        if not self._acceptable(vehicle, obstacles, ttc, target_d, widths[next_lane]):
             self.state = "yield"
             return False, False
         self._plan = ActivePlan(trajectory, now, reference, target_d, now, edge_id=vehicle.edge_id)
         self.state = "lane_change"
         return True, False
+
+    def _try_resume(self, vehicle, neighbours, offset: float, now: float, lane_ending: bool) -> tuple[bool, bool]:
+        """During an abort: resume the change towards the lane it gave up, from the current lateral state,
+        when that is acceptable again (at a lane end even at rest); returns (replanned, fallback)."""
+        plan, p = self._plan, self.parameters
+        assert plan is not None
+        if now + 1e-9 < self._next_gap_try_s or not (vehicle.speed_m_s >= MIN_PLANNING_SPEED_M_S or lane_ending):
+            return False, False
+        self._next_gap_try_s = now + p.gap_retry_interval_s
+        given_up = plan.given_up_d_m
+        if given_up is None:
+            return False, False
+        obstacles = perceive(neighbours, offset, self._accelerations)
+        ego = self._ego(vehicle, offset, self._lateral_state(vehicle, now))
+        widths = self.kernel.lane_widths(vehicle.edge_id)
+        try:
+            duration = self._bounded_duration(given_up - offset, ego)
+            trajectory, ttc = self._plan_to(ego, obstacles, given_up, duration)
+        except PlanningError:
+            return False, True
+        lane_width = widths[min(plan.reference_lane_index, len(widths) - 1)]
+        if not self._acceptable(vehicle, obstacles, ttc, given_up, lane_width):
+            return False, False
+        self._plan = ActivePlan(trajectory, now, plan.reference_lane_index, given_up, now,
+                                edge_id=plan.edge_id, shift_m=0.0, origin_d_m=plan.origin_d_m)
+        self.state = "lane_change"
+        return True, False
+
+    def _lateral_state(self, vehicle: VehicleState, now: float) -> tuple[float, float]:
+        """(lateral speed [m/s], lateral acceleration [m/s2]) the ego executes now: the plan's, scaled by the
+        clock rate below creep speed (the clock runs at v / v_creep there)."""
+        plan = self._plan
+        if plan is None:
+            return vehicle.lateral_speed_m_s, 0.0
+        rate = min(1.0, max(vehicle.speed_m_s, 0.0) / CREEP_SPEED_M_S)
+        speed, acceleration = plan.lateral_state_at(now)
+        return rate * speed, rate * rate * acceleration
+
+    def _bounded_duration(self, lateral_distance_m: float, ego: EgoState) -> float:
+        """Duration [s] of a manoeuvre over ``lateral_distance_m`` [m] from the ego's lateral state: the
+        nominal one lengthened for the lateral-acceleration and curvature bounds, and so that the lateral
+        speed it starts with is removed within them (peak jerk of a quintic from speed v is about
+        10 |v| / T^2 and its acceleration about 2.4 |v| / T)."""
+        p = self.parameters
+        duration = feasible_duration_s(p.lane_change_duration_s, lateral_distance_m, ego.speed, p.planner)
+        v = abs(ego.lateral_speed)
+        by_jerk = math.sqrt(10.0 * v / p.planner.max_lat_jerk_m_s3)
+        by_accel = 2.4 * v / p.planner.max_lat_acc_m_s2
+        return max(duration, 1.1 * by_jerk, 1.1 * by_accel)
 
     def _recentre(self, vehicle, neighbours, offset: float, now: float) -> tuple[bool, bool]:
         """Plan back to the centre of the current lane when the ego is off it without a plan (a change that
@@ -352,7 +518,9 @@ class EgoController:
         return True, False
 
     def _maybe_replan(self, vehicle, neighbours, offset: float, now: float) -> tuple[bool, bool]:
-        """Replan a running manoeuvre when due or unsafe; returns (replanned, fallback)."""
+        """Replan a running change when due or unsafe, from the lateral state it executes; when the change
+        is unsafe and the ego's centre is still in the lane it left, an abort back to that lane's centre is
+        planned too and taken if its minimum TTC is larger. Returns (replanned, fallback)."""
         plan, p = self._plan, self.parameters
         assert plan is not None
         obstacles = perceive(neighbours, offset, self._accelerations)
@@ -368,7 +536,7 @@ class EgoController:
         unsafe = current_ttc < self.t_safe_s
         if not (periodic or unsafe) or vehicle.speed_m_s < MIN_PLANNING_SPEED_M_S:
             return False, False
-        ego = self._ego(vehicle, offset, plan.lateral_state_at(now))
+        ego = self._ego(vehicle, offset, self._lateral_state(vehicle, now))
         destination = plan.target_d_m
 
         def duration_to(target_d: float) -> float:
@@ -377,18 +545,20 @@ class EgoController:
             fresh = feasible_duration_s(p.lane_change_duration_s, target_d - offset, ego.speed, p.planner)
             return min(max(remaining, p.min_replan_duration_s), max(fresh, p.min_replan_duration_s))
 
+        given_up = None
         try:
             trajectory, ttc = self._plan_to(ego, obstacles, destination, duration_to(destination))
             lane_width = self.kernel.lane_widths(vehicle.edge_id)[plan.reference_lane_index]
-            if ttc < self.t_safe_s and not plan.aborting and abs(offset - plan.origin_d_m) < 0.5 * lane_width:
-                back, back_ttc = self._plan_to(ego, obstacles, plan.origin_d_m, duration_to(plan.origin_d_m))
+            if ttc < self.t_safe_s and abs(offset - plan.origin_d_m) < 0.5 * lane_width:
+                back, back_ttc = self._plan_to(ego, obstacles, plan.origin_d_m,
+                                               self._bounded_duration(plan.origin_d_m - offset, ego))
                 if back_ttc > ttc:
-                    trajectory, destination = back, plan.origin_d_m
+                    trajectory, destination, given_up = back, plan.origin_d_m, plan.target_d_m
         except PlanningError:
             plan.last_replan_s = now
             return False, True
         self._plan = ActivePlan(trajectory, now, plan.reference_lane_index, destination, now,
-                                edge_id=plan.edge_id, origin_d_m=plan.origin_d_m)
+                                edge_id=plan.edge_id, origin_d_m=plan.origin_d_m, given_up_d_m=given_up)
         self.state = "abort" if self._plan.aborting else "lane_change"
         return True, False
 
@@ -411,6 +581,8 @@ class EgoController:
         plan.shift_m += shift
         plan.target_d_m = snap(plan.target_d_m + shift)
         plan.origin_d_m = snap(plan.origin_d_m + shift)
+        if plan.given_up_d_m is not None:
+            plan.given_up_d_m = snap(plan.given_up_d_m + shift)
         plan.reference_lane_index, plan.edge_id = reference, vehicle.edge_id
 
     def plan_preview(self, step_s: float = 0.25) -> tuple[list[float], list[float], float]:
