@@ -56,6 +56,9 @@ from cosim.sumo.kernel import NeighbourState, SimulationKernel, VehicleState, la
 RECENTRE_TOLERANCE_M = 0.05  # [m] without a plan, an ego further than this from its lane centre re-centres
 CREEP_SPEED_M_S = 1.0  # [m/s] below this a running lateral plan is paused ("hold")
 LANE_END_CHANGE_MARGIN_M = 1.0  # [m] during a manoeuvre at a lane end the ego may drive to this short of it
+DURATION_STEP_S = 0.25  # [s] a bounded manoeuvre's duration grows in these steps until it keeps the bounds
+MAX_DURATION_STEPS = 40  # at most 10 s longer than the nominal
+ROOM_SHARE = 0.8  # [-] a change out of an ending lane plans its crossing within this share of the room left
 MIN_PLANNING_SPEED_M_S = 0.5  # [m/s] below this the ego does not start or replan a lateral manoeuvre (except
 #                               to leave a lane that ends: a stuck merger plans as if at this speed)
 
@@ -151,12 +154,30 @@ def feasible_duration_s(nominal_s: float, lateral_distance_m: float, speed_m_s: 
     return max(nominal_s, 1.1 * by_acceleration, 1.1 * by_curvature)
 
 
+def quintic_peaks(distance_m: float, speed_m_s: float, acceleration_m_s2: float,
+                  duration_s: float) -> tuple[float, float]:
+    """Peak |jerk| [m/s3] and |acceleration| [m/s2] of the quintic from (0, ``speed_m_s``,
+    ``acceleration_m_s2``) to (``distance_m``, 0, 0) over ``duration_s`` [s] (101 samples)."""
+    t = duration_s
+    d, v, a = distance_m, speed_m_s, acceleration_m_s2
+    # d(t) = v t + a/2 t^2 + c3 t^3 + c4 t^4 + c5 t^5 with d(T) = D, d'(T) = 0, d''(T) = 0
+    c3 = (20 * d - (12 * v * t) - 3 * a * t * t) / (2 * t ** 3)
+    c4 = (-30 * d + 16 * v * t + 3 * a * t * t) / (2 * t ** 4)
+    c5 = (12 * d - 6 * v * t - a * t * t) / (2 * t ** 5)
+    u = np.linspace(0.0, t, 101)
+    acc = a + 6 * c3 * u + 12 * c4 * u ** 2 + 20 * c5 * u ** 3
+    jerk = 6 * c3 + 24 * c4 * u + 60 * c5 * u ** 2
+    return float(np.max(np.abs(jerk))), float(np.max(np.abs(acc)))
+
+
 def predicted_min_ttc(trajectory: Trajectory, obstacles: tuple[ObstacleState, ...], ego: EgoState,
                       *, start_s: float, end_s: float, step_s: float, d_shift_m: float = 0.0,
-                      min_gap_m: float = 0.0, ego_accel_m_s2: float = 0.0) -> float:
+                      min_gap_m: float = 0.0, ego_accel_m_s2: float = 0.0,
+                      ego_max_speed_m_s: float = 70.0) -> float:
     """Minimum car-following TTC [s] (``cosim.planning.safety``) of the plan from plan time ``start_s`` to
     ``end_s`` [s] against every obstacle; the ego moves from ``s = 0`` at ``start_s`` with its speed and
-    constant acceleration ``ego_accel_m_s2`` [m/s2] (clipped at standstill, as obstacles are) along the
+    constant acceleration ``ego_accel_m_s2`` [m/s2] (clipped at standstill and at ``ego_max_speed_m_s``
+    [m/s], the fastest the speed controller will drive it) along the
     plan's d(t) + ``d_shift_m``; obstacles from time ``start_s`` on are predicted from their state at
     ``start_s``. For a vehicle the ego does not overlap laterally at ``start_s`` (one in another lane), a
     later overlapping bumper gap below ``min_gap_m`` [m] counts as TTC 0: a vehicle just ahead that pulls
@@ -166,7 +187,8 @@ def predicted_min_ttc(trajectory: Trajectory, obstacles: tuple[ObstacleState, ..
         return math.inf
     times = np.arange(start_s, end_s + 0.5 * step_s, step_s)
     ego_motion = predict(ObstacleState(s=0.0, d=0.0, speed=ego.speed, acceleration=ego_accel_m_s2,
-                                       length=ego.length, width=ego.width), times - start_s)
+                                       length=ego.length, width=ego.width,
+                                       max_speed=max(ego_max_speed_m_s, ego.speed)), times - start_s)
     ego_s, ego_vs = np.asarray(ego_motion.s, dtype=float), np.asarray(ego_motion.vs, dtype=float)
     ego_d = np.asarray(trajectory.d(times), dtype=float) + d_shift_m
     smallest = math.inf
@@ -208,6 +230,7 @@ class EgoController:
         self._respecting = False
         self._ego_accel_m_s2 = 0.0
         self._free_accel_m_s2 = 0.0  # [m/s2] the IDM acceleration without gap alignment, this step
+        self._ego_ceiling_m_s = math.inf  # [m/s] the fastest the ego will drive over a plan, this step
         self._acceleration_filter = AccelerationFilter(parameters.acceleration_filter_s)
         self._accelerations: dict[str, float] = {}
         self._next_gap_try_s = -math.inf
@@ -254,11 +277,17 @@ class EgoController:
             merge_horizon_s=longitudinal.merge_horizon_s, ego_lateral_speed_m_s=vehicle.lateral_speed_m_s),
             longitudinal)
         replanned = fallback = False
+        lane_ends = kernel.lane_ends(ego_id)
+        lane_ending = vehicle.lane_index < len(lane_ends) and math.isfinite(lane_ends[vehicle.lane_index])
+        # the fastest the ego will drive over a plan: its desired speed; in an ending lane at creep speed or
+        # below, creep speed (a change out of it then creeps until the centre has crossed, see _speed)
+        self._ego_ceiling_m_s = longitudinal.desired_speed_m_s
+        if lane_ending and vehicle.speed_m_s <= CREEP_SPEED_M_S + 1e-9:
+            self._ego_ceiling_m_s = CREEP_SPEED_M_S
 
         if self._plan is not None and self._plan.remaining_s(now) <= 1e-9:
             self._plan = None
             self.state = "keep"
-        lane_ends = kernel.lane_ends(ego_id)
         if self._plan is not None and not vehicle.edge_id.startswith(":") and vehicle.edge_id != self._plan.edge_id:
             self._remap_plan(vehicle)
         reference = self._plan.reference_lane_index if self._plan else vehicle.lane_index
@@ -267,7 +296,6 @@ class EgoController:
             self.mission.update(now, vehicle, neighbours, lane_ends)
         on_road = not math.isnan(offset)
         target = self.mission.target_lane(vehicle, neighbours, lane_ends) if on_road else None
-        lane_ending = vehicle.lane_index < len(lane_ends) and math.isfinite(lane_ends[vehicle.lane_index])
         lane_end = lane_ends[vehicle.lane_index] if lane_ending else math.inf
         waiting_for: int | None = None  # the lane the ego waits to change into (it asks SUMO's drivers)
         self.gap_choice = None
@@ -325,34 +353,38 @@ class EgoController:
         p, plan = self.parameters, self._plan
         longitudinal = self._longitudinal(vehicle)
         changing_out = plan is not None and not plan.aborting and math.isfinite(lane_end)
-        stop = lane_end
-        if plan is not None and math.isfinite(lane_end):
-            # a manoeuvre near the end of an ending lane (a change, or an abort that will retry) may use the
-            # lane up to LANE_END_CHANGE_MARGIN_M before its end
-            longitudinal = replace(longitudinal, lane_end_margin_m=LANE_END_CHANGE_MARGIN_M)
+        dt = self.kernel.step_length_s
+        stop, crossing_cap = lane_end, math.inf
         if changing_out:
-            # leaving an ending lane: the stop at its end is lifted once the centre (which decides SUMO's
-            # lane) will have crossed the line before it, at no less than creep speed (at rest it never is);
-            # until then the ego may use the lane up to LANE_END_CHANGE_MARGIN_M before its end
+            # leaving an ending lane: the ego may use the lane up to LANE_END_CHANGE_MARGIN_M before its end,
+            # at a speed at which its centre (which decides SUMO's lane) crosses the line before that point:
+            # (distance left) / (plan time to the crossing). Below creep speed the plan's clock runs at
+            # v / v_creep, so there the crossing is a distance, and the cap holds at any speed.
+            longitudinal = replace(longitudinal, lane_end_margin_m=LANE_END_CHANGE_MARGIN_M)
             crossing = plan.crossing_time_s(now, self._half_lane_width(vehicle))
-            if max(vehicle.speed_m_s, CREEP_SPEED_M_S) * crossing <= lane_end - LANE_END_CHANGE_MARGIN_M:
-                stop = math.inf
+            room = lane_end - LANE_END_CHANGE_MARGIN_M
+            crossing_cap = room / crossing if crossing > 1e-9 else math.inf
+            if crossing_cap >= CREEP_SPEED_M_S:
+                stop = math.inf  # the cap keeps the ego short of the end (it crosses first)
         cap = alignment_acceleration(self.gap_choice, vehicle.speed_m_s, p.gaps) if waiting else math.inf
         speed = next_speed(vehicle.speed_m_s, neighbours, vehicle.length_m, vehicle.width_m, longitudinal,
-                           self.kernel.step_length_s, stop_distance_m=stop, accel_cap_m_s2=cap,
+                           dt, stop_distance_m=stop, accel_cap_m_s2=cap,
                            ego_lateral_speed_m_s=vehicle.lateral_speed_m_s)
-        if changing_out and speed < CREEP_SPEED_M_S and math.isfinite(stop):
+        speed = min(speed, max(crossing_cap, 0.0))
+        if changing_out and vehicle.speed_m_s <= CREEP_SPEED_M_S + 1e-9:
+            speed = min(speed, CREEP_SPEED_M_S)  # creeping stays creeping (plans were checked at that speed)
+        if changing_out and speed < CREEP_SPEED_M_S:
             # zipper: a change out of an ending lane started at (almost) rest creeps on, so that its lateral
             # clock runs, as long as no leader is close and the lane end leaves room
-            room = stop - LANE_END_CHANGE_MARGIN_M
-            free = idm_acceleration(vehicle.speed_m_s, leaders(
-                neighbours, vehicle.length_m, vehicle.width_m, longitudinal.lateral_margin_m,
-                merge_horizon_s=longitudinal.merge_horizon_s, ego_lateral_speed_m_s=vehicle.lateral_speed_m_s),
-                longitudinal) > -longitudinal.comfortable_decel_m_s2
+            room = lane_end - LANE_END_CHANGE_MARGIN_M
+            free = self._free_accel_m_s2 > -longitudinal.comfortable_decel_m_s2
             if free and room > 0.0:
-                creep = min(CREEP_SPEED_M_S, vehicle.speed_m_s + longitudinal.max_accel_m_s2 * self.kernel.step_length_s,
+                creep = min(CREEP_SPEED_M_S, vehicle.speed_m_s + longitudinal.max_accel_m_s2 * dt,
                             math.sqrt(2.0 * longitudinal.stop_decel_m_s2 * room))
                 speed = max(speed, creep)
+        if math.isfinite(lane_end) and not (changing_out and crossing_cap >= CREEP_SPEED_M_S):
+            # never past the stop point in one step (the Euler update overshoots it)
+            speed = min(speed, max(0.0, lane_end - longitudinal.lane_end_margin_m) / dt)
         return speed
 
     def _longitudinal(self, vehicle: VehicleState) -> LongitudinalParameters:
@@ -370,8 +402,12 @@ class EgoController:
         return 0.5 * widths[min(index, len(widths) - 1)]
 
     # --- decisions -----------------------------------------------------------------------------------------
-    def _ego(self, vehicle, offset: float, lateral: tuple[float, float] = (0.0, 0.0)) -> EgoState:
-        return EgoState(s=0.0, d=offset, speed=max(vehicle.speed_m_s, MIN_PLANNING_SPEED_M_S),
+    def _ego(self, vehicle, offset: float, lateral: tuple[float, float] = (0.0, 0.0), *,
+             lane_ending: bool = False) -> EgoState:
+        """The ego as the planner sees it: at least ``MIN_PLANNING_SPEED_M_S``, and in an ending lane at
+        least ``CREEP_SPEED_M_S`` (the speed it creeps at while it changes out of it)."""
+        floor = CREEP_SPEED_M_S if lane_ending else MIN_PLANNING_SPEED_M_S
+        return EgoState(s=0.0, d=offset, speed=max(vehicle.speed_m_s, floor),
                         lateral_speed=lateral[0], lateral_acceleration=lateral[1],
                         length=vehicle.length_m, width=vehicle.width_m)
 
@@ -384,7 +420,8 @@ class EgoController:
         # the ego's acceleration over the plan: the one it has, or the one the speed controller will give
         # it once the manoeuvre runs (no gap alignment then): the smaller TTC of the two counts
         ttc = min(predicted_min_ttc(trajectory, obstacles, ego, start_s=0.0, min_gap_m=self.parameters.min_gap_m,
-                                    ego_accel_m_s2=accel, end_s=trajectory.end_time + self.parameters.check_after_s,
+                                    ego_accel_m_s2=accel, ego_max_speed_m_s=self._ego_ceiling_m_s,
+                                    end_s=trajectory.end_time + self.parameters.check_after_s,
                                     step_s=self.parameters.check_step_s)
                   for accel in {self._ego_accel_m_s2, self._free_accel_m_s2})
         self.last_plan_ttc_s = ttc
@@ -435,12 +472,16 @@ class EgoController:
         reference = vehicle.lane_index
         widths = self.kernel.lane_widths(vehicle.edge_id)
         target_d = lane_centre_offset(widths, reference, next_lane)
-        ego = self._ego(vehicle, offset)
+        lane_ends = self.kernel.lane_ends(vehicle.vehicle_id)
+        lane_ending = reference < len(lane_ends) and math.isfinite(lane_ends[reference])
+        ego = self._ego(vehicle, offset, lane_ending=lane_ending)
         obstacles = perceive(neighbours, offset, self._accelerations)
         self._next_gap_try_s = now + self.parameters.gap_retry_interval_s
         try:
             duration = feasible_duration_s(self.parameters.lane_change_duration_s, target_d - offset, ego.speed,
                                            self.parameters.planner)
+            if lane_ending:
+                duration = self._room_limited(duration, target_d - offset, ego.speed, lane_ends[reference])
             trajectory, ttc = self._plan_to(ego, obstacles, target_d, duration)
         except PlanningError:
             self.state = "keep"
@@ -464,10 +505,14 @@ class EgoController:
         if given_up is None:
             return False, False
         obstacles = perceive(neighbours, offset, self._accelerations)
-        ego = self._ego(vehicle, offset, self._lateral_state(vehicle, now))
+        ego = self._ego(vehicle, offset, self._lateral_state(vehicle, now), lane_ending=lane_ending)
         widths = self.kernel.lane_widths(vehicle.edge_id)
         try:
             duration = self._bounded_duration(given_up - offset, ego)
+            if lane_ending:
+                lane_ends = self.kernel.lane_ends(vehicle.vehicle_id)
+                duration = self._room_limited(duration, given_up - offset, ego.speed,
+                                              lane_ends[vehicle.lane_index])
             trajectory, ttc = self._plan_to(ego, obstacles, given_up, duration)
         except PlanningError:
             return False, True
@@ -489,33 +534,35 @@ class EgoController:
         speed, acceleration = plan.lateral_state_at(now)
         return rate * speed, rate * rate * acceleration
 
-    def _bounded_duration(self, lateral_distance_m: float, ego: EgoState) -> float:
-        """Duration [s] of a manoeuvre over ``lateral_distance_m`` [m] from the ego's lateral state: the
-        nominal one lengthened for the lateral-acceleration and curvature bounds, and so that the lateral
-        speed it starts with is removed within them (peak jerk of a quintic from speed v is about
-        10 |v| / T^2 and its acceleration about 2.4 |v| / T)."""
-        p = self.parameters
-        duration = feasible_duration_s(p.lane_change_duration_s, lateral_distance_m, ego.speed, p.planner)
-        v = abs(ego.lateral_speed)
-        by_jerk = math.sqrt(10.0 * v / p.planner.max_lat_jerk_m_s3)
-        by_accel = 2.4 * v / p.planner.max_lat_acc_m_s2
-        return max(duration, 1.1 * by_jerk, 1.1 * by_accel)
+    def _room_limited(self, duration_s: float, lateral_distance_m: float, speed_m_s: float,
+                      lane_end_m: float) -> float:
+        """A change out of an ending lane ``lane_end_m`` [m] ahead at ``speed_m_s`` [m/s]: short enough that
+        the centre crosses the line (about half-way) with ``ROOM_SHARE`` of the room left to the stop point,
+        but never shorter than the lateral-acceleration bound allows (curvature yields first: near the end
+        of the lane a tighter curve beats standing still)."""
+        room = lane_end_m - LANE_END_CHANGE_MARGIN_M
+        by_room = 2.0 * ROOM_SHARE * max(room, 0.0) / max(speed_m_s, 1e-3)
+        by_acceleration = 1.1 * math.sqrt(5.7735 * abs(lateral_distance_m) / self.parameters.planner.max_lat_acc_m_s2)
+        return max(min(duration_s, by_room), by_acceleration)
 
-    def _recentre(self, vehicle, neighbours, offset: float, now: float) -> tuple[bool, bool]:
-        """Plan back to the centre of the current lane when the ego is off it without a plan (a change that
-        ended on a junction's internal lane, where the lateral position is held); a planner failure falls
-        back to moving there directly."""
-        ego = EgoState(s=0.0, d=offset, speed=max(vehicle.speed_m_s, MIN_PLANNING_SPEED_M_S),
-                       lateral_speed=vehicle.lateral_speed_m_s, length=vehicle.length_m, width=vehicle.width_m)
+    def _bounded_duration(self, lateral_distance_m: float, ego: EgoState, *,
+                          nominal_s: float | None = None) -> float:
+        """Duration [s] of a manoeuvre over ``lateral_distance_m`` [m] from the ego's lateral state: the
+        nominal one (``nominal_s``, default ``lane_change_duration_s``; an abort uses the short
+        ``min_replan_duration_s``, so that the lateral speed it carries takes it little further), lengthened
+        for the lateral-acceleration and curvature bounds (:func:`feasible_duration_s`) and until the
+        closed-form quintic from the ego's lateral speed and acceleration to rest keeps the planner's
+        lateral jerk and acceleration bounds (:func:`quintic_peaks`), in steps of ``DURATION_STEP_S``."""
         p = self.parameters
-        try:
-            duration = feasible_duration_s(p.min_replan_duration_s, offset, ego.speed, p.planner)
-            trajectory, _ttc = self._plan_to(ego, perceive(neighbours, offset, self._accelerations), 0.0, duration)
-        except PlanningError:
-            return False, True
-        self._plan = ActivePlan(trajectory, now, vehicle.lane_index, 0.0, now, edge_id=vehicle.edge_id)
-        self.state = "recentre"
-        return True, False
+        nominal = p.lane_change_duration_s if nominal_s is None else nominal_s
+        duration = feasible_duration_s(nominal, lateral_distance_m, ego.speed, p.planner)
+        for _ in range(MAX_DURATION_STEPS):
+            jerk, acceleration = quintic_peaks(lateral_distance_m, ego.lateral_speed, ego.lateral_acceleration,
+                                               duration)
+            if jerk <= p.planner.max_lat_jerk_m_s3 and acceleration <= p.planner.max_lat_acc_m_s2:
+                break
+            duration += DURATION_STEP_S
+        return duration
 
     def _maybe_replan(self, vehicle, neighbours, offset: float, now: float) -> tuple[bool, bool]:
         """Replan a running change when due or unsafe, from the lateral state it executes; when the change
@@ -530,6 +577,7 @@ class EgoController:
         current_ttc = predicted_min_ttc(plan.trajectory, obstacles, ego, start_s=t_now,
                                         end_s=plan.trajectory.end_time + p.check_after_s, step_s=p.check_step_s,
                                         d_shift_m=plan.shift_m, ego_accel_m_s2=self._ego_accel_m_s2,
+                                        ego_max_speed_m_s=self._ego_ceiling_m_s,
                                         min_gap_m=p.min_gap_m)
         periodic = now - plan.last_replan_s >= p.replan_interval_s - 1e-9 and remaining >= p.min_replan_duration_s
         periodic = periodic or plan.shift_m != 0.0  # a plan carried onto a new edge is redone in its frame
@@ -551,7 +599,8 @@ class EgoController:
             lane_width = self.kernel.lane_widths(vehicle.edge_id)[plan.reference_lane_index]
             if ttc < self.t_safe_s and abs(offset - plan.origin_d_m) < 0.5 * lane_width:
                 back, back_ttc = self._plan_to(ego, obstacles, plan.origin_d_m,
-                                               self._bounded_duration(plan.origin_d_m - offset, ego))
+                                               self._bounded_duration(plan.origin_d_m - offset, ego,
+                                                                      nominal_s=p.min_replan_duration_s))
                 if back_ttc > ttc:
                     trajectory, destination, given_up = back, plan.origin_d_m, plan.target_d_m
         except PlanningError:

@@ -62,6 +62,8 @@ class GapParameters:
     accel_weight_s3_m: float = 1.0      # [s / (m/s2)] cost of the alignment acceleration
     braking_weight_s3_m: float = 2.0    # [s / (m/s2)] cost of the deceleration imposed on the follower
     speed_match_time_s: float = 2.0     # [s] time constant of matching the gap's speed once aligned
+    speed_alignment: bool = True        # adapt the speed to the chosen gap while waiting (False: the speed
+                                        # controller alone, e.g. to test a single acceptance threshold)
     follower: FollowerModel = FollowerModel()
 
     def __post_init__(self) -> None:
@@ -186,8 +188,9 @@ def alignment_acceleration(choice: GapChoice | None, ego_speed_m_s: float,
                            parameters: GapParameters) -> float:
     """Acceleration [m/s2] that aligns the ego with the chosen gap: the choice's own while it is ahead in
     time; once aligned (time 0), matching the speed of the gap's follower (else its leader) with time
-    constant ``speed_match_time_s``; +inf (no constraint) without a choice or with an open gap."""
-    if choice is None:
+    constant ``speed_match_time_s``; +inf (no constraint) without a choice, with an open gap or with
+    ``speed_alignment`` off."""
+    if choice is None or not parameters.speed_alignment:
         return math.inf
     if choice.time_s > 0.0:
         return choice.acceleration_m_s2

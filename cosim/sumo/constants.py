@@ -19,6 +19,10 @@ SPEED_MODE_ALL_CHECKS_OFF = 0                  # commanded speed applied as give
 #                                                a setSpeed above the lane limit is applied too
 SPEED_MODE_DEFAULT = (SPEED_MODE_REGARD_SAFE_SPEED | SPEED_MODE_REGARD_MAX_ACCEL | SPEED_MODE_REGARD_MAX_DECEL
                       | SPEED_MODE_REGARD_RIGHT_OF_WAY | SPEED_MODE_BRAKE_FOR_RED_LIGHT)  # = 31
+# The controlled ego near junctions and signals: SUMO's safe speed, right of way and red lights cap the
+# commanded speed, but not the vType's accel/decel (the controller's emergency braking stays available).
+SPEED_MODE_RESPECT_ROAD = (SPEED_MODE_REGARD_SAFE_SPEED | SPEED_MODE_REGARD_RIGHT_OF_WAY
+                           | SPEED_MODE_BRAKE_FOR_RED_LIGHT)  # = 25
 
 # --- lane change mode (traci.vehicle.setLaneChangeMode): two-bit fields --------------------------------
 # Field values for the four "who may change" fields (strategic, cooperative, speed gain, right drive) and

@@ -158,8 +158,9 @@ class SimulationKernel(Protocol):
         applied; the controller chooses its own desired speed below this)."""
 
     def respect_right_of_way(self, ego_id: str, respect: bool) -> None:
-        """While ``respect`` is true SUMO caps the commanded speed by its own safe speed and the junction's
-        right of way (speed mode 31); otherwise the commanded speed is applied as given (speed mode 0)."""
+        """While ``respect`` is true SUMO caps the commanded speed by its own safe speed, the junction's
+        right of way and red lights (speed mode 25); otherwise the commanded speed is applied as given
+        (speed mode 0)."""
 
     def departed_ids(self) -> tuple[str, ...]:
         """Vehicles inserted in the last step."""

@@ -46,7 +46,7 @@ from cosim.sumo.constants import (
     EGO_MAX_SPEED_LAT_M_S,
     LANE_CHANGE_MODE_ALL_OFF,
     SPEED_MODE_ALL_CHECKS_OFF,
-    SPEED_MODE_DEFAULT,
+    SPEED_MODE_RESPECT_ROAD,
     controlled_run_options,
 )
 from cosim.sumo.geometry import PolylineFrame, navigation_deg_to_heading_rad, velocity_in_frame
@@ -577,8 +577,9 @@ class LibsumoKernel:
 
     @_sumo_errors
     def respect_right_of_way(self, ego_id: str, respect: bool) -> None:
-        """Speed mode 31 (SUMO's safe speed and right of way cap the commanded speed) or 0 (DESIGN 4)."""
-        self._require().vehicle.setSpeedMode(ego_id, SPEED_MODE_DEFAULT if respect else SPEED_MODE_ALL_CHECKS_OFF)
+        """Speed mode 25 (SUMO's safe speed, right of way and red lights cap the commanded speed; the vType's
+        accel/decel limits do not) or 0 (DESIGN 4)."""
+        self._require().vehicle.setSpeedMode(ego_id, SPEED_MODE_RESPECT_ROAD if respect else SPEED_MODE_ALL_CHECKS_OFF)
 
     @_sumo_errors
     def ask_for_gap(self, ego_id: str, target_lane_index: int | None, *, discretionary: bool) -> None:

@@ -1,0 +1,411 @@
+"""Competence of the controlled ego (issue 14) on the fake kernel: the six failure mechanisms, gap
+selection, and decision thresholds that alone decide a start time.
+
+Oracles: closed-form kinematics (constant speeds), the IDM formula, the rest-to-rest quintic
+d(t) = D (10u^3 - 15u^4 + 6u^5) (its lateral overlap with a car in the next lane starts at u = 0.4569 for a
+3.2 m shift and 1.8 m wide bodies), body overlap of axis-aligned rectangles. The fake kernel moves every
+vehicle at its commanded speed; the tests script the others step by step.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+import pytest
+
+from cosim.control import ControllerParameters, EgoController, LaneMission, LongitudinalParameters, MergeMission
+from cosim.control.controller import CREEP_SPEED_M_S, LANE_END_CHANGE_MARGIN_M
+from cosim.control.gaps import FollowerModel, GapParameters, choose_gap, follower_braking
+from cosim.control.longitudinal import idm_acceleration, leaders, next_speed
+from cosim.planning import ObstacleState
+from cosim.sumo.fake_kernel import FakeKernel, FakeRoad
+from cosim.sumo.kernel import NeighbourState, RunOptions
+
+DT_S = 0.1               # [s]
+LANE_WIDTH_M = 3.2       # [m]
+DURATION_S = 4.0         # [s] nominal lane change
+OVERLAP_U = 0.4569       # [-] quintic phase at which |d - 3.2| < 1.8 m (bodies 1.8 m wide) begins
+LENGTH_M = 5.0           # [m] every body
+
+Script = Callable[[FakeKernel, float], None]
+
+
+def road(*, lane_end_m: tuple[tuple[int, float], ...] = (), limit_m_s: float = 50.0) -> FakeKernel:
+    kernel = FakeKernel(FakeRoad(length_m=3000.0, lane_end_m=lane_end_m, speed_limit_m_s=limit_m_s))
+    kernel.start(RunOptions(step_length_s=DT_S))
+    return kernel
+
+
+def add(kernel: FakeKernel, vehicle_id: str, lane: int, front_m: float, speed_m_s: float) -> None:
+    kernel.add_vehicle(vehicle_id, ["road"], depart_lane_index=lane, depart_pos_m=front_m,
+                       depart_speed_m_s=speed_m_s)
+
+
+def controller_parameters(speed_m_s: float, **changes: object) -> ControllerParameters:
+    """Desired speed capped at ``speed_m_s`` [m/s] (a free road holds it), 4 s changes."""
+    longitudinal = changes.pop("longitudinal", LongitudinalParameters(desired_speed_m_s=speed_m_s))
+    return ControllerParameters(longitudinal=longitudinal, lane_change_duration_s=DURATION_S, **changes)
+
+
+def overlaps(kernel: FakeKernel) -> list[str]:
+    ego = kernel.ego_state("ego")
+    return [n.vehicle_id for n in kernel.neighbours("ego", 60.0)
+            if abs(n.rel_s_m) < 0.5 * (ego.length_m + n.length_m) and abs(n.rel_d_m) < 0.5 * (ego.width_m + n.width_m)]
+
+
+def drive(controller: EgoController, kernel: FakeKernel, seconds: float, script: Script | None = None,
+          ) -> list[str]:
+    """Step ``seconds`` [s], calling ``script(kernel, time)`` before each step; every body overlap seen."""
+    seen: list[str] = []
+    for _ in range(round(seconds / DT_S)):
+        if script is not None:
+            script(kernel, kernel.time_s)
+        controller.step()
+        seen += overlaps(kernel)
+    return seen
+
+
+def start_index(controller: EgoController) -> int:
+    """Row of the first lane-change start."""
+    return next(i for i, row in enumerate(controller.rows) if row["planner_state"] == "lane_change")
+
+
+def lateral_jerk(controller: EgoController) -> np.ndarray:
+    """Third difference of the executed offset from the start lane [m/s3] (fake road: offsets from lane 0)."""
+    y = np.array([row["lane_index"] * LANE_WIDTH_M + row["lateral_offset_m"] for row in controller.rows])
+    return np.diff(y, 3) / DT_S ** 3
+
+
+# --- 1 and 4: freeze at a lane end; the lane-end stop at standstill -----------------------------------------
+
+def test_stopped_ego_at_a_lane_end_merges_zipper_style_when_the_queue_moves() -> None:
+    """An ego standing 10.5 m before the end of its ending lane beside a queue in the next lane: the queued
+    car alongside drives off at t = 3 s, the one behind stays. "hold" must not last while the gap is open:
+    the ego starts within 1 s of the gap being acceptable, creeps (never faster than the lane end allows),
+    never passes the lane end with its centre in the ending lane, and ends centred in lane 1."""
+    lane_end = 500.0
+    kernel = road(lane_end_m=((0, lane_end),))
+    add(kernel, "ego", 0, lane_end - 10.0, 0.0)
+    add(kernel, "alongside", 1, lane_end - 9.0, 0.0)
+    add(kernel, "behind", 1, lane_end - 28.0, 0.0)
+    kernel.step()
+
+    def script(k: FakeKernel, t: float) -> None:
+        k.set_ego_speed("alongside", 5.0 if t >= 3.0 else 0.0)
+        k.set_ego_speed("behind", 0.0)
+
+    controller = EgoController(kernel, "quintic", controller_parameters(15.0), MergeMission("ego", edge_id="road"))
+    seen = drive(controller, kernel, 30.0, script)
+    assert not seen
+    states = [row["planner_state"] for row in controller.rows]
+    assert set(states[:25]) <= {"keep", "yield"}      # nothing moves while the queue stands
+    started = start_index(controller)
+    assert 3.0 < controller.rows[started]["time_s"] < 3.0 + 4.0  # the car alongside needs ~3 s to clear
+    for row in controller.rows:
+        if row["lane_index"] == 0:
+            assert row["lane_pos_m"] <= lane_end - LANE_END_CHANGE_MARGIN_M + 1e-6
+    assert controller.mission_success and kernel.ego_state("ego").lane_index == 1
+
+
+def test_abort_at_a_lane_end_resumes_when_the_gap_reopens() -> None:
+    """The freeze of issue 14 (ramp, 400 veh/h/lane, seed 7): the ego starts out of its ending lane at low
+    speed, a car closes in behind in the target lane, the ego aborts and stops before the lane end. Once
+    that car has passed and the lane is free, the ego must resume and merge (before: the abort's clock was
+    paused at rest, so it never ended, and a new attempt needed no active plan: "hold" to the end)."""
+    lane_end = 500.0
+    kernel = road(lane_end_m=((0, lane_end),))
+    add(kernel, "ego", 0, lane_end - 45.0, 4.0)
+    kernel.step()
+
+    def script(k: FakeKernel, t: float) -> None:
+        if abs(t - 1.0) < 1e-9:  # appears 25 m behind, 6 m/s faster: the change becomes unsafe
+            add(k, "closing", 1, k.ego_state("ego").lane_pos_m - 25.0, 10.0)
+        if "closing" in k.vehicle_ids():
+            k.set_ego_speed("closing", 10.0)
+
+    controller = EgoController(kernel, "quintic", controller_parameters(4.0), MergeMission("ego", edge_id="road"))
+    seen = drive(controller, kernel, 40.0, script)
+    assert not seen
+    states = [row["planner_state"] for row in controller.rows]
+    assert "abort" in states or "hold" in states
+    aborted = next(i for i, s in enumerate(states) if s == "abort")
+    resumed = next(i for i in range(aborted, len(states)) if states[i] == "lane_change")
+    assert resumed > aborted
+    assert controller.mission_success and kernel.ego_state("ego").lane_index == 1
+    assert all(row["lane_pos_m"] <= lane_end - LANE_END_CHANGE_MARGIN_M + 1e-6
+               for row in controller.rows if row["lane_index"] == 0)
+
+
+def test_a_change_from_rest_creeps_and_stops_behind_a_queued_car() -> None:
+    """Mechanism 4: the lane-end stop was lifted at 0 m/s (0.5 x remaining x speed <= distance), so a change
+    started at rest drove diagonally into a queued car. Now the ego creeps (at a speed that lets its centre
+    cross the line before the lane end) until its centre has left the ending lane, and never touches the
+    stopped car ahead in lane 1."""
+    lane_end = 500.0
+    kernel = road(lane_end_m=((0, lane_end),))
+    add(kernel, "ego", 0, lane_end - 10.0, 0.0)
+    add(kernel, "queued", 1, lane_end - 10.0 + 25.0, 0.0)   # rear 20 m ahead of the ego's front
+    kernel.step()
+    controller = EgoController(kernel, "quintic", controller_parameters(15.0), MergeMission("ego", edge_id="road"))
+    seen = drive(controller, kernel, 30.0, lambda k, t: k.set_ego_speed("queued", 0.0))
+    assert not seen
+    in_ending_lane = [row for row in controller.rows if row["lane_index"] == 0]
+    # the speed at which the centre crosses the line before the end: 9 m of room over a change planned at
+    # creep speed (duration about 13.6 m x 1.1 / v, crossing half-way): about 1.2 m/s, never a drive
+    assert max(row["speed_m_s"] for row in in_ending_lane) <= 1.5 * CREEP_SPEED_M_S
+    assert max(row["lane_pos_m"] for row in in_ending_lane) <= lane_end - LANE_END_CHANGE_MARGIN_M + 1e-6
+    assert kernel.ego_state("ego").lane_index == 1
+    queued, ego = kernel.ego_state("queued"), kernel.ego_state("ego")
+    assert queued.lane_pos_m - queued.length_m - ego.lane_pos_m > 0.0
+
+
+# --- 2: an abort is bounded ---------------------------------------------------------------------------------
+
+def test_abort_is_a_bounded_return_to_the_lane_it_left() -> None:
+    """A change starts on a free lane; 1 s later a fast car appears 40 m behind in the target lane. The ego
+    aborts: during the abort its offset never exceeds the offset it had then by more than 0.8 m (it
+    carries 0.7 m/s and 1.2 m/s2 towards lane 1, which a quintic within 6 m/s3 and 3 m/s2 removes over
+    about 3 s, moving on by some 0.7 m), its centre never leaves lane 0 and it is on its way back to lane 0's
+    centre when it tries again; the executed lateral jerk stays within the planner's 6 m/s3 bound (before: replanning every step from the current lateral speed drifted an abort 2.7 m)."""
+    kernel = road()
+    add(kernel, "ego", 0, 100.0, 20.0)
+    kernel.step()
+
+    def script(k: FakeKernel, t: float) -> None:
+        if abs(t - 1.0) < 1e-9:
+            add(k, "fast", 1, k.ego_state("ego").lane_pos_m - 40.0, 34.0)
+        if "fast" in k.vehicle_ids():
+            k.set_ego_speed("fast", 34.0)
+
+    controller = EgoController(kernel, "quintic", controller_parameters(20.0), LaneMission("ego", 1))
+    seen = drive(controller, kernel, 9.0, script)
+    assert not seen
+    states = [row["planner_state"] for row in controller.rows]
+    aborted = states.index("abort")
+    resumed = next((i for i in range(aborted, len(states)) if states[i] == "lane_change"), len(states))
+    offsets = np.array([row["route_d_m"] for row in controller.rows])
+    during = offsets[aborted:resumed]
+    assert np.max(during) <= offsets[aborted] + 0.8 and np.max(during) < 0.5 * LANE_WIDTH_M
+    assert during[-1] < 0.5 * offsets[aborted]  # on its way back to lane 0's centre when it tries again
+    assert np.max(np.abs(lateral_jerk(controller))) <= 6.0 * 1.05
+    assert controller.mission_success  # the fast car passed: the change resumed and finished
+
+
+# --- 3: the zipper: cars merging from another lane are leaders --------------------------------------------
+
+def neighbour(rel_s: float, rel_d: float, speed: float, lateral_speed: float = 0.0) -> NeighbourState:
+    return NeighbourState(vehicle_id="n", x_m=0.0, y_m=0.0, heading_rad=0.0, speed_m_s=speed,
+                          lateral_speed_m_s=lateral_speed, accel_m_s2=0.0, length_m=LENGTH_M, width_m=1.8,
+                          edge_id="road", lane_id="road_1", lane_index=1, lane_pos_m=0.0, lateral_offset_m=0.0,
+                          distance_m=0.0, rel_s_m=rel_s, rel_d_m=rel_d, rel_vs_m_s=speed, rel_vd_m_s=lateral_speed)
+
+
+def test_a_car_merging_in_from_the_next_lane_is_a_leader_before_it_overlaps() -> None:
+    """A car 20 m ahead in the next lane (3.2 m left) moving right at 1 m/s overlaps the ego laterally
+    (|d| < 1.8 m) after 1.4 s: a leader with a 2 s merge horizon, not with 1 s, and not when it moves
+    away; the speed command then equals the IDM's with that leader."""
+    merging = neighbour(20.0, 3.2, 15.0, lateral_speed=-1.0)
+    assert leaders([merging], LENGTH_M, 1.8, merge_horizon_s=2.0) == [(15.0, 15.0)]
+    assert leaders([merging], LENGTH_M, 1.8, merge_horizon_s=1.0) == []
+    assert leaders([neighbour(20.0, 3.2, 15.0, lateral_speed=+1.0)], LENGTH_M, 1.8, merge_horizon_s=2.0) == []
+    parameters = LongitudinalParameters(desired_speed_m_s=25.0, merge_horizon_s=2.0)
+    expected = 20.0 + DT_S * idm_acceleration(20.0, [(15.0, 15.0)], parameters)
+    assert next_speed(20.0, [merging], LENGTH_M, 1.8, parameters, DT_S) == pytest.approx(expected, abs=1e-12)
+    assert expected < 20.0 - DT_S * 3.0  # it brakes (the free road would accelerate)
+
+
+# --- 5: right of way and signals on by default ----------------------------------------------------------------
+
+class RecordingKernel(FakeKernel):
+    """A fake kernel that records respect_right_of_way calls (time [s], respect)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.respect_calls: list[tuple[float, bool]] = []
+
+    def respect_right_of_way(self, ego_id: str, respect: bool) -> None:
+        self.respect_calls.append((self.time_s, respect))
+
+
+def test_right_of_way_is_respected_by_default_near_the_end_of_the_lane() -> None:
+    """Default ControllerParameters: SUMO's right of way and signals apply within 50 m of the lane's end
+    (the road ends at 1000 m): switched on at the first step with the front within 50 m, never before."""
+    assert ControllerParameters().respect_right_of_way_m == 50.0
+    kernel = RecordingKernel(FakeRoad(length_m=1000.0))
+    kernel.start(RunOptions(step_length_s=DT_S))
+    add(kernel, "ego", 0, 900.0, 10.0)
+    kernel.step()
+    controller = EgoController(kernel, "quintic", ControllerParameters(
+        longitudinal=LongitudinalParameters(desired_speed_m_s=10.0)), LaneMission("ego", 0))
+    drive(controller, kernel, 6.0)
+    assert len(kernel.respect_calls) == 1 and kernel.respect_calls[0][1] is True
+    # front at 900 m + 10 m/s: within 50 m of the end from t = 5.0 s (the step after insertion is t = 0.1)
+    assert kernel.respect_calls[0][0] == pytest.approx(5.1, abs=1e-9)
+
+
+# --- 6: desired speed from the road, acceleration like SUMO's ego ----------------------------------------------
+
+def test_desired_speed_is_the_limit_times_the_factor_and_the_ego_accelerates_like_sumos() -> None:
+    """Free road with a 30 m/s limit: the ego accelerates at a_max (1 - (v / v0)^4) with a_max = 3 m/s2
+    (SUMO's ego vType) and v0 = 0.9 x 30 = 27 m/s, and settles at 27 m/s."""
+    kernel = road(limit_m_s=30.0)
+    add(kernel, "ego", 0, 50.0, 10.0)
+    kernel.step()
+    controller = EgoController(kernel, "quintic", ControllerParameters(), LaneMission("ego", 0))
+    controller.step()
+    assert kernel.ego_state("ego").speed_m_s == pytest.approx(10.0 + DT_S * 3.0 * (1 - (10.0 / 27.0) ** 4), abs=1e-12)
+    drive(controller, kernel, 40.0)
+    assert kernel.ego_state("ego").speed_m_s == pytest.approx(27.0, abs=0.05)
+
+
+# --- speed model oracle: a closing leader -------------------------------------------------------------------
+
+def test_idm_with_a_closing_leader_matches_the_formula() -> None:
+    """v = 20 m/s, leader 30 m ahead at 15 m/s: s* = s0 + v T + v dv / (2 sqrt(a b)) = 2 + 30 + 100 / (2
+    sqrt(6)) = 52.41 m; a = 3 [1 - (20/27)^4 - (52.41/30)^2] = -7.04 m/s2 (the interaction term alone
+    turns a free-road +2.1 m/s2 into hard braking)."""
+    parameters = LongitudinalParameters(desired_speed_m_s=27.0)
+    desired_gap = 2.0 + 20.0 * 1.5 + 20.0 * 5.0 / (2.0 * math.sqrt(3.0 * 2.0))
+    expected = 3.0 * (1.0 - (20.0 / 27.0) ** 4 - (desired_gap / 30.0) ** 2)
+    assert idm_acceleration(20.0, [(30.0, 15.0)], parameters) == pytest.approx(expected, abs=1e-12)
+    assert expected == pytest.approx(-6.0, abs=1.1)
+
+
+# --- gap selection -----------------------------------------------------------------------------------------
+
+def obstacle(name: str, s: float, speed: float, d: float = LANE_WIDTH_M, acceleration: float = 0.0) -> ObstacleState:
+    return ObstacleState(s=s, d=d, speed=speed, acceleration=acceleration, length=LENGTH_M, width=1.8, name=name)
+
+
+def choose(obstacles: list[ObstacleState], ego_speed: float = 20.0, lane_end: float = math.inf):
+    return choose_gap(obstacles, ego_length_m=LENGTH_M, ego_speed_m_s=ego_speed, max_speed_m_s=25.0,
+                      target_d_m=LANE_WIDTH_M, lane_width_m=LANE_WIDTH_M, lane_end_m=lane_end,
+                      change_duration_s=DURATION_S, parameters=GapParameters())
+
+
+def test_gap_beside_is_chosen_while_open_and_the_gap_behind_once_it_closes() -> None:
+    """Target lane: a platoon ahead from A0 every 14 m at the ego's 20 m/s (no gap in it fits the ego), B
+    behind and C 80 m behind. With A0 30 m ahead and B 30 m behind, the gap B|A0 beside the ego is
+    aligned now (time 0, no acceleration). With A0 11 m ahead and B  closing up at 23 m/s from 13 m behind (B|A0 shrinks
+    from 19 m), no alignment with B|A0 exists; the gap behind, C|B, is chosen, reached by dropping back."""
+    def platoon(first_m: float) -> list[ObstacleState]:
+        return [obstacle(f"A{i}", first_m + 14.0 * i, 20.0) for i in range(10)]
+
+    open_gap = choose(platoon(30.0) + [obstacle("B", -30.0, 20.0), obstacle("C", -80.0, 20.0)])
+    assert open_gap is not None and open_gap.gap.name == "B|A0" and open_gap.time_s == 0.0
+    assert open_gap.acceleration_m_s2 == 0.0
+    closed = choose(platoon(11.0) + [obstacle("B", -13.0, 23.0), obstacle("C", -80.0, 20.0)])
+    assert closed is not None and closed.gap.name == "C|B"
+    assert closed.acceleration_m_s2 < 0.0 and closed.time_s > 0.0
+
+
+def test_no_gap_is_chosen_whose_follower_must_brake_harder_than_the_safe_limit() -> None:
+    """A single follower F 25 m behind (bumper gap 20 m) at 30 m/s, the ego at 20 m/s: IDM braking
+    2.6 (s*/20)^2 with s* = 2.5 + 30 + 30 x 10 / (2 sqrt(2.6 x 4.5)) = 76.4 m is 37 m/s2 > 4 m/s2, so the
+    gap ahead of F is not aligned now; the choice waits (time > 0) or takes the gap behind F."""
+    braking = follower_braking(30.0, 20.0, 20.0, FollowerModel())
+    desired = 2.5 + 30.0 + 30.0 * 10.0 / (2.0 * math.sqrt(2.6 * 4.5))
+    assert braking == pytest.approx(2.6 * (desired / 20.0) ** 2, rel=1e-12) and braking > 4.0
+    choice = choose([obstacle("F", -25.0, 30.0)])
+    assert choice is not None
+    assert choice.follower_braking_m_s2 <= GapParameters().safe_braking_m_s2
+    assert choice.gap.name == "F|-" or choice.time_s > 0.0
+
+
+def test_change_waits_until_the_new_followers_braking_is_within_the_limit() -> None:
+    """Closed loop, speed alignment off: F in lane 1 drives 1 m/s slower than the ego (20 m/s), its front
+    6.5 m behind the ego's rear. The predicted TTC is infinite (F falls back) and the bumper gap above
+    min_gap_m, so MOBIL's safe braking alone decides: the change starts at the first step at which
+    F's IDM braking behind the ego is <= 4 m/s2 (computed here from the logged positions)."""
+    kernel = road()
+    add(kernel, "ego", 0, 100.0, 20.0)
+    add(kernel, "F", 1, 100.0 - LENGTH_M - 6.5, 19.0)
+    kernel.step()
+    parameters = controller_parameters(20.0, gaps=GapParameters(speed_alignment=False))
+    controller = EgoController(kernel, "quintic", parameters, LaneMission("ego", 1))
+    gaps: list[float] = []
+
+    def script(k: FakeKernel, t: float) -> None:
+        k.set_ego_speed("F", 19.0)
+        gaps.append(k.ego_state("ego").lane_pos_m - LENGTH_M - k.ego_state("F").lane_pos_m)
+
+    assert not drive(controller, kernel, 20.0, script)
+    started = start_index(controller)
+    braking = [follower_braking(19.0, gap, 20.0, FollowerModel()) for gap in gaps]
+    first_ok = next(i for i, b in enumerate(braking) if b <= 4.0)
+    assert started == first_ok and started > 10
+    assert controller.mission_success
+
+
+# --- thresholds that alone decide a start time ----------------------------------------------------------------
+
+def test_min_gap_alone_decides_when_a_car_pulling_away_just_ahead_is_cut_behind() -> None:
+    """Speed alignment off. L in lane 1 drives 0.5 m/s faster than the ego, its rear 0.2 m behind the
+    ego's front: the TTC to it is infinite (it pulls away), so only ``min_gap_m`` = 3 m decides: the change
+    starts once the bumper gap at the first sampled moment of lateral overlap (plan time t_o, the first
+    0.1 s sample with u >= 0.4569) is >= 3 m: gap(start) + 0.5 t_o >= 3. With min_gap_m = 0 it would
+    start at once."""
+    kernel = road()
+    add(kernel, "ego", 0, 100.0, 20.0)
+    add(kernel, "L", 1, 100.0 - 0.2 + LENGTH_M, 20.5)
+    kernel.step()
+    parameters = controller_parameters(20.0, gaps=GapParameters(speed_alignment=False))
+    controller = EgoController(kernel, "quintic", parameters, LaneMission("ego", 1))
+    gaps: list[float] = []
+
+    def script(k: FakeKernel, t: float) -> None:
+        k.set_ego_speed("L", 20.5)
+        gaps.append(k.ego_state("L").lane_pos_m - LENGTH_M - k.ego_state("ego").lane_pos_m)
+
+    assert not drive(controller, kernel, 12.0, script)
+    t_overlap = math.ceil(OVERLAP_U * DURATION_S / DT_S - 1e-9) * DT_S
+    expected = next(i for i, gap in enumerate(gaps) if gap + 0.5 * t_overlap >= 3.0 - 1e-9)
+    assert start_index(controller) == expected and expected > 5
+
+
+def follower_min_ttc(gap_m: float, closing_m_s: float, decel_m_s2: float, t_from_s: float, t_to_s: float) -> float:
+    """Oracle: min over t in [t_from, t_to] (0.1 s samples) of the car-following TTC gap(t) / closing(t) of a
+    follower closing at ``closing_m_s`` [m/s] and braking at ``decel_m_s2`` [m/s2] (constant, until it no
+    longer closes); +inf once it does not close."""
+    best = math.inf
+    for t in np.arange(t_from_s, t_to_s + 1e-9, DT_S):
+        closing = closing_m_s - decel_m_s2 * t
+        if closing <= 0.0:
+            continue
+        gap = gap_m - closing_m_s * t + 0.5 * decel_m_s2 * t * t
+        best = min(best, gap / closing if gap > 0 else 0.0)
+    return best
+
+
+@pytest.mark.parametrize("margin_s", [0.5, 1.5])
+def test_accept_margin_alone_decides_the_start_behind_a_braking_follower(margin_s: float) -> None:
+    """Speed alignment off, MOBIL's limit out of the way. F in lane 1, its front 12 m behind the ego's
+    rear, closes at 6 m/s and brakes at 2 m/s2 down to the ego's 20 m/s (its closing speed falls, so the
+    predicted TTC rises; it stops closing 3 m behind). The change starts at the first step whose
+    predicted minimum TTC over the overlapping part of the plan (t_o to T + 1 s) is >= T_safe +
+    accept_margin_s, computed here in closed form from the logged gap and closing speed."""
+    decel = 2.0  # [m/s2]
+    kernel = road()
+    add(kernel, "ego", 0, 200.0, 20.0)
+    add(kernel, "F", 1, 200.0 - LENGTH_M - 12.0, 26.0)
+    kernel.step()
+    parameters = controller_parameters(20.0, accept_margin_s=margin_s, acceleration_filter_s=DT_S,
+                                       gaps=GapParameters(speed_alignment=False, safe_braking_m_s2=1e9))
+    controller = EgoController(kernel, "quintic", parameters, LaneMission("ego", 1))
+    samples: list[tuple[float, float]] = []
+
+    def script(k: FakeKernel, t: float) -> None:
+        f = k.ego_state("F")
+        samples.append((k.ego_state("ego").lane_pos_m - LENGTH_M - f.lane_pos_m, f.speed_m_s - 20.0))
+        k.set_ego_speed("F", max(20.0, f.speed_m_s - decel * DT_S))
+
+    assert not drive(controller, kernel, 8.0, script)
+    t_overlap = math.ceil(OVERLAP_U * DURATION_S / DT_S - 1e-9) * DT_S
+    threshold = ControllerParameters().planner.t_safe_s + margin_s
+    # the filter's time constant is one step, so F is predicted with its last step's acceleration: exactly
+    # -2 m/s2 from the second step on (fake kernel accelerations are exact)
+    expected = next(i for i, (gap, closing) in enumerate(samples) if i >= 1 and
+                    follower_min_ttc(gap, closing, decel, t_overlap, DURATION_S + 1.0) >= threshold - 1e-9)
+    assert start_index(controller) == expected and expected > 3
