@@ -58,7 +58,13 @@ CREEP_SPEED_M_S = 1.0  # [m/s] below this a running lateral plan is paused ("hol
 LANE_END_CHANGE_MARGIN_M = 1.0  # [m] during a manoeuvre at a lane end the ego may drive to this short of it
 DURATION_STEP_S = 0.25  # [s] a bounded manoeuvre's duration grows in these steps until it keeps the bounds
 MAX_DURATION_STEPS = 40  # at most 10 s longer than the nominal
-ROOM_SHARE = 0.8  # [-] a change out of an ending lane plans its crossing within this share of the room left
+INSIDE_MIN_TOLERANCE_M = 0.2  # [m] smallest tolerance of "the body is inside the target lane" (narrow lanes)
+LANE_WIDTH_FALLBACK_M = 3.2  # [m] lane width assumed when no normal edge is known
+INSIDE_PHASE = 0.64  # [-] phase u of a rest-to-rest quintic at which it has covered 78 % of the way (3.2 m
+#                      lane, 1.8 m body: the body is inside the target lane)
+FITTING_PLANNER = "quintic"  # the closed-form rest-to-rest quintic: exactly the requested duration
+ROOM_SHARE = 0.8  # [-] a change out of an ending lane plans to be inside the target lane within this share
+#                    of the room left
 MIN_PLANNING_SPEED_M_S = 0.5  # [m/s] below this the ego does not start or replan a lateral manoeuvre (except
 #                               to leave a lane that ends: a stuck merger plans as if at this speed)
 
@@ -118,6 +124,8 @@ class ActivePlan:
     shift_m: float = 0.0
     origin_d_m: float = 0.0
     given_up_d_m: float | None = None  # [m] an abort's: the target of the change it gave up (to resume)
+    exit_by_m: float = math.inf  # [m] odometer by which a change out of an ending lane must have the body
+    #                              in the target lane (the lane's end less LANE_END_CHANGE_MARGIN_M)
 
     @property
     def aborting(self) -> bool:
@@ -133,14 +141,11 @@ class ActivePlan:
     def remaining_s(self, time_s: float) -> float:
         return self.trajectory.end_time - (time_s - self.start_time_s)
 
-    def crossing_time_s(self, time_s: float, half_lane_width_m: float) -> float:
-        """Plan time [s] from ``time_s`` until the offset is more than ``half_lane_width_m`` [m] from the
-        origin lane's centre (the centre has left that lane); the remaining time if it never is."""
-        t = time_s - self.start_time_s
-        times = np.linspace(t, self.trajectory.end_time, 41)
-        out = np.abs(np.asarray(self.trajectory.d(times), dtype=float) + self.shift_m - self.origin_d_m) \
-            > half_lane_width_m
-        return float(times[np.argmax(out)] - t) if out.any() else max(self.remaining_s(time_s), 0.0)
+    def inside_time_s(self, time_s: float, tolerance_m: float) -> float:
+        """Plan time [s] from ``time_s`` until the offset is within ``tolerance_m`` [m] of the target (the
+        body inside the target lane when the tolerance is half the lane width less half the body's)."""
+        return inside_time_s(self.trajectory, time_s - self.start_time_s, self.target_d_m - self.shift_m,
+                             tolerance_m)
 
 
 def feasible_duration_s(nominal_s: float, lateral_distance_m: float, speed_m_s: float,
@@ -152,6 +157,15 @@ def feasible_duration_s(nominal_s: float, lateral_distance_m: float, speed_m_s: 
     by_acceleration = math.sqrt(5.7735 * distance / planner.max_lat_acc_m_s2)
     by_curvature = math.sqrt(5.7735 * distance / planner.max_curvature_1_m) / max(speed_m_s, 1e-3)
     return max(nominal_s, 1.1 * by_acceleration, 1.1 * by_curvature)
+
+
+def inside_time_s(trajectory: Trajectory, from_s: float, target_d_m: float, tolerance_m: float) -> float:
+    """Plan time [s] from plan time ``from_s`` until d(t) is within ``tolerance_m`` [m] of ``target_d_m``
+    (41 samples to the plan's end); the time to the end if it never is."""
+    end = max(trajectory.end_time, from_s)
+    times = np.linspace(from_s, end, 41)
+    inside = np.abs(np.asarray(trajectory.d(times), dtype=float) - target_d_m) <= tolerance_m
+    return float(times[np.argmax(inside)] - from_s) if inside.any() else end - from_s
 
 
 def quintic_peaks(distance_m: float, speed_m_s: float, acceleration_m_s2: float,
@@ -218,6 +232,9 @@ class EgoController:
         self.parameters = parameters
         self.mission = mission
         self.planner = make_planner(planner, parameters.planner) if isinstance(planner, str) else planner
+        # out of an ending lane a plan must bring the body into the target lane before the end; when the
+        # planner's own plan (it may stretch the duration) does not, the closed-form quintic is used
+        self._fitting_planner = make_planner(FITTING_PLANNER, parameters.planner)
         self.rows: list[dict[str, object]] = []
         self.last_neighbours: tuple[NeighbourState, ...] = ()
         self.last_plan_ttc_s = math.inf
@@ -352,38 +369,38 @@ class EgoController:
         a change out of an ending lane at (almost) rest."""
         p, plan = self.parameters, self._plan
         longitudinal = self._longitudinal(vehicle)
-        changing_out = plan is not None and not plan.aborting and math.isfinite(lane_end)
+        changing_out = plan is not None and not plan.aborting and math.isfinite(plan.exit_by_m)
+        inside = plan.inside_time_s(now, self._inside_tolerance(vehicle)) if changing_out else 0.0
+        changing_out = changing_out and inside > 1e-9  # until the body is inside the target lane
         dt = self.kernel.step_length_s
-        stop, crossing_cap = lane_end, math.inf
+        stop, inside_cap = lane_end, math.inf
         if changing_out:
-            # leaving an ending lane: the ego may use the lane up to LANE_END_CHANGE_MARGIN_M before its end,
-            # at a speed at which its centre (which decides SUMO's lane) crosses the line before that point:
-            # (distance left) / (plan time to the crossing). Below creep speed the plan's clock runs at
-            # v / v_creep, so there the crossing is a distance, and the cap holds at any speed.
-            longitudinal = replace(longitudinal, lane_end_margin_m=LANE_END_CHANGE_MARGIN_M)
-            crossing = plan.crossing_time_s(now, self._half_lane_width(vehicle))
-            room = lane_end - LANE_END_CHANGE_MARGIN_M
-            crossing_cap = room / crossing if crossing > 1e-9 else math.inf
-            if crossing_cap >= CREEP_SPEED_M_S:
-                stop = math.inf  # the cap keeps the ego short of the end (it crosses first)
+            # leaving an ending lane: the body must be inside the target lane by ``exit_by_m`` (the lane's
+            # end less LANE_END_CHANGE_MARGIN_M), so the speed is capped at (distance left) / (plan time
+            # until the body is inside); below creep speed the plan's clock runs at v / v_creep, so there
+            # that time is a distance, and the cap holds at any speed. The stop at the lane end is lifted.
+            room = plan.exit_by_m - vehicle.distance_m
+            inside_cap = room / inside
+            stop = math.inf
         cap = alignment_acceleration(self.gap_choice, vehicle.speed_m_s, p.gaps) if waiting else math.inf
         speed = next_speed(vehicle.speed_m_s, neighbours, vehicle.length_m, vehicle.width_m, longitudinal,
                            dt, stop_distance_m=stop, accel_cap_m_s2=cap,
                            ego_lateral_speed_m_s=vehicle.lateral_speed_m_s)
-        speed = min(speed, max(crossing_cap, 0.0))
+        speed = min(speed, max(inside_cap, 0.0))
         if changing_out and vehicle.speed_m_s <= CREEP_SPEED_M_S + 1e-9:
             speed = min(speed, CREEP_SPEED_M_S)  # creeping stays creeping (plans were checked at that speed)
         if changing_out and speed < CREEP_SPEED_M_S:
             # zipper: a change out of an ending lane started at (almost) rest creeps on, so that its lateral
             # clock runs, as long as no leader is close and the lane end leaves room
-            room = lane_end - LANE_END_CHANGE_MARGIN_M
+            room = plan.exit_by_m - vehicle.distance_m
             free = self._free_accel_m_s2 > -longitudinal.comfortable_decel_m_s2
             if free and room > 0.0:
                 creep = min(CREEP_SPEED_M_S, vehicle.speed_m_s + longitudinal.max_accel_m_s2 * dt,
                             math.sqrt(2.0 * longitudinal.stop_decel_m_s2 * room))
                 speed = max(speed, creep)
-        if math.isfinite(lane_end) and not (changing_out and crossing_cap >= CREEP_SPEED_M_S):
-            # never past the stop point in one step (the Euler update overshoots it)
+        if changing_out:  # never past the exit point in one step (the Euler update overshoots it)
+            speed = min(speed, max(0.0, plan.exit_by_m - vehicle.distance_m) / dt)
+        elif math.isfinite(lane_end):
             speed = min(speed, max(0.0, lane_end - longitudinal.lane_end_margin_m) / dt)
         return speed
 
@@ -395,11 +412,12 @@ class EgoController:
                       p.speed_limit_factor * self.kernel.speed_limit_m_s(vehicle.vehicle_id))
         return replace(p.longitudinal, desired_speed_m_s=desired)
 
-    def _half_lane_width(self, vehicle: VehicleState) -> float:
-        plan = self._plan
-        widths = self.kernel.lane_widths(vehicle.edge_id)
-        index = plan.reference_lane_index if plan is not None else vehicle.lane_index
-        return 0.5 * widths[min(index, len(widths) - 1)]
+    def _inside_tolerance(self, vehicle: VehicleState) -> float:
+        """[m] offset from a lane's centre within which the ego's body is inside the lane (half the lane
+        width less half the body's; on an internal edge the narrowest lane of the last normal edge)."""
+        edge = vehicle.edge_id if not vehicle.edge_id.startswith(":") else (self._plan.edge_id if self._plan else "")
+        widths = self.kernel.lane_widths(edge) if edge else (LANE_WIDTH_FALLBACK_M,)
+        return max(0.5 * (min(widths) - vehicle.width_m), INSIDE_MIN_TOLERANCE_M)
 
     # --- decisions -----------------------------------------------------------------------------------------
     def _ego(self, vehicle, offset: float, lateral: tuple[float, float] = (0.0, 0.0), *,
@@ -412,20 +430,35 @@ class EgoController:
                         length=vehicle.length_m, width=vehicle.width_m)
 
     def _plan_to(self, ego: EgoState, obstacles: tuple[ObstacleState, ...], target_d: float,
-                 duration: float) -> tuple[Trajectory, float]:
-        """Plan to ``target_d`` [m] over ``duration`` [s]; return it with its predicted minimum TTC [s]."""
+                 duration: float, *, room_m: float = math.inf,
+                 inside_tolerance_m: float = 0.0) -> tuple[Trajectory, float]:
+        """Plan to ``target_d`` [m] over ``duration`` [s]; return it with its predicted minimum TTC [s].
+        With a finite ``room_m`` [m] (the distance to the exit point of an ending lane), a plan whose body
+        would not be inside the target lane (within ``inside_tolerance_m`` of ``target_d``) within
+        ``ROOM_SHARE`` of it at the ego's speed is replaced by the closed-form quintic over ``duration``."""
         result = self.planner.plan(PlanRequest(ego, lane_change(target_d, duration), obstacles))
         self.plans_made += 1
         trajectory = result.trajectory
-        # the ego's acceleration over the plan: the one it has, or the one the speed controller will give
-        # it once the manoeuvre runs (no gap alignment then): the smaller TTC of the two counts
-        ttc = min(predicted_min_ttc(trajectory, obstacles, ego, start_s=0.0, min_gap_m=self.parameters.min_gap_m,
-                                    ego_accel_m_s2=accel, ego_max_speed_m_s=self._ego_ceiling_m_s,
-                                    end_s=trajectory.end_time + self.parameters.check_after_s,
-                                    step_s=self.parameters.check_step_s)
-                  for accel in {self._ego_accel_m_s2, self._free_accel_m_s2})
+        if math.isfinite(room_m) and ego.speed * inside_time_s(trajectory, 0.0, target_d, inside_tolerance_m) \
+                > ROOM_SHARE * room_m:
+            trajectory = self._fitting_planner.plan(PlanRequest(ego, lane_change(target_d, duration), obstacles)).trajectory
+            self.plans_made += 1
+        ttc = self._plan_ttc(trajectory, obstacles, ego, 0.0)
         self.last_plan_ttc_s = ttc
         return trajectory, ttc
+
+    def _plan_ttc(self, trajectory: Trajectory, obstacles: tuple[ObstacleState, ...], ego: EgoState,
+                  start_s: float, d_shift_m: float = 0.0) -> float:
+        """Predicted minimum TTC [s] of a plan from plan time ``start_s`` [s] (:func:`predicted_min_ttc`).
+        The ego's acceleration over the plan: the one it has, or the one the speed controller will give it
+        while the manoeuvre runs (no gap alignment then): the smaller TTC of the two counts. The same rule
+        accepts a change and judges it while it runs, so only a change of the traffic flips the decision."""
+        p = self.parameters
+        return min(predicted_min_ttc(trajectory, obstacles, ego, start_s=start_s, min_gap_m=p.min_gap_m,
+                                     ego_accel_m_s2=accel, ego_max_speed_m_s=self._ego_ceiling_m_s,
+                                     end_s=trajectory.end_time + p.check_after_s, step_s=p.check_step_s,
+                                     d_shift_m=d_shift_m)
+                   for accel in {self._ego_accel_m_s2, self._free_accel_m_s2})
 
     def _next_lane(self, vehicle: VehicleState, target: int) -> int | None:
         """The next lane towards lane ``target`` (one lane per manoeuvre); None when the edge lacks it."""
@@ -480,16 +513,21 @@ class EgoController:
         try:
             duration = feasible_duration_s(self.parameters.lane_change_duration_s, target_d - offset, ego.speed,
                                            self.parameters.planner)
+            room = math.inf
             if lane_ending:
                 duration = self._room_limited(duration, target_d - offset, ego.speed, lane_ends[reference])
-            trajectory, ttc = self._plan_to(ego, obstacles, target_d, duration)
+                room = lane_ends[reference] - LANE_END_CHANGE_MARGIN_M
+            trajectory, ttc = self._plan_to(ego, obstacles, target_d, duration, room_m=room,
+                                            inside_tolerance_m=self._inside_tolerance(vehicle))
         except PlanningError:
             self.state = "keep"
             return False, True
         if not self._acceptable(vehicle, obstacles, ttc, target_d, widths[next_lane]):
             self.state = "yield"
             return False, False
-        self._plan = ActivePlan(trajectory, now, reference, target_d, now, edge_id=vehicle.edge_id)
+        exit_by = vehicle.distance_m + lane_ends[reference] - LANE_END_CHANGE_MARGIN_M if lane_ending else math.inf
+        self._plan = ActivePlan(trajectory, now, reference, target_d, now, edge_id=vehicle.edge_id,
+                                exit_by_m=exit_by)
         self.state = "lane_change"
         return True, False
 
@@ -509,18 +547,24 @@ class EgoController:
         widths = self.kernel.lane_widths(vehicle.edge_id)
         try:
             duration = self._bounded_duration(given_up - offset, ego)
+            room = math.inf
             if lane_ending:
-                lane_ends = self.kernel.lane_ends(vehicle.vehicle_id)
-                duration = self._room_limited(duration, given_up - offset, ego.speed,
-                                              lane_ends[vehicle.lane_index])
-            trajectory, ttc = self._plan_to(ego, obstacles, given_up, duration)
+                lane_end = self.kernel.lane_ends(vehicle.vehicle_id)[vehicle.lane_index]
+                duration = self._room_limited(duration, given_up - offset, ego.speed, lane_end)
+                room = lane_end - LANE_END_CHANGE_MARGIN_M
+            trajectory, ttc = self._plan_to(ego, obstacles, given_up, duration, room_m=room,
+                                            inside_tolerance_m=self._inside_tolerance(vehicle))
         except PlanningError:
             return False, True
         lane_width = widths[min(plan.reference_lane_index, len(widths) - 1)]
         if not self._acceptable(vehicle, obstacles, ttc, given_up, lane_width):
             return False, False
+        exit_by = math.inf
+        if lane_ending:
+            exit_by = vehicle.distance_m + self.kernel.lane_ends(vehicle.vehicle_id)[vehicle.lane_index] \
+                - LANE_END_CHANGE_MARGIN_M
         self._plan = ActivePlan(trajectory, now, plan.reference_lane_index, given_up, now,
-                                edge_id=plan.edge_id, shift_m=0.0, origin_d_m=plan.origin_d_m)
+                                edge_id=plan.edge_id, shift_m=0.0, origin_d_m=plan.origin_d_m, exit_by_m=exit_by)
         self.state = "lane_change"
         return True, False
 
@@ -537,11 +581,12 @@ class EgoController:
     def _room_limited(self, duration_s: float, lateral_distance_m: float, speed_m_s: float,
                       lane_end_m: float) -> float:
         """A change out of an ending lane ``lane_end_m`` [m] ahead at ``speed_m_s`` [m/s]: short enough that
-        the centre crosses the line (about half-way) with ``ROOM_SHARE`` of the room left to the stop point,
+        the body is inside the target lane (at phase ``INSIDE_PHASE``) within ``ROOM_SHARE`` of the room
+        left to the exit point,
         but never shorter than the lateral-acceleration bound allows (curvature yields first: near the end
         of the lane a tighter curve beats standing still)."""
         room = lane_end_m - LANE_END_CHANGE_MARGIN_M
-        by_room = 2.0 * ROOM_SHARE * max(room, 0.0) / max(speed_m_s, 1e-3)
+        by_room = ROOM_SHARE * max(room, 0.0) / (INSIDE_PHASE * max(speed_m_s, 1e-3))
         by_acceleration = 1.1 * math.sqrt(5.7735 * abs(lateral_distance_m) / self.parameters.planner.max_lat_acc_m_s2)
         return max(min(duration_s, by_room), by_acceleration)
 
@@ -564,6 +609,22 @@ class EgoController:
             duration += DURATION_STEP_S
         return duration
 
+    def _recentre(self, vehicle, neighbours, offset: float, now: float) -> tuple[bool, bool]:
+        """Plan back to the centre of the current lane when the ego is off it without a plan (a change that
+        ended on a junction's internal lane, where the lateral position is held); a planner failure falls
+        back to moving there directly."""
+        ego = EgoState(s=0.0, d=offset, speed=max(vehicle.speed_m_s, MIN_PLANNING_SPEED_M_S),
+                       lateral_speed=vehicle.lateral_speed_m_s, length=vehicle.length_m, width=vehicle.width_m)
+        p = self.parameters
+        try:
+            duration = feasible_duration_s(p.min_replan_duration_s, offset, ego.speed, p.planner)
+            trajectory, _ttc = self._plan_to(ego, perceive(neighbours, offset, self._accelerations), 0.0, duration)
+        except PlanningError:
+            return False, True
+        self._plan = ActivePlan(trajectory, now, vehicle.lane_index, 0.0, now, edge_id=vehicle.edge_id)
+        self.state = "recentre"
+        return True, False
+
     def _maybe_replan(self, vehicle, neighbours, offset: float, now: float) -> tuple[bool, bool]:
         """Replan a running change when due or unsafe, from the lateral state it executes; when the change
         is unsafe and the ego's centre is still in the lane it left, an abort back to that lane's centre is
@@ -573,18 +634,15 @@ class EgoController:
         obstacles = perceive(neighbours, offset, self._accelerations)
         t_now = now - plan.start_time_s
         remaining = plan.remaining_s(now)
-        ego = self._ego(vehicle, offset)
-        current_ttc = predicted_min_ttc(plan.trajectory, obstacles, ego, start_s=t_now,
-                                        end_s=plan.trajectory.end_time + p.check_after_s, step_s=p.check_step_s,
-                                        d_shift_m=plan.shift_m, ego_accel_m_s2=self._ego_accel_m_s2,
-                                        ego_max_speed_m_s=self._ego_ceiling_m_s,
-                                        min_gap_m=p.min_gap_m)
+        lane_ending = math.isfinite(plan.exit_by_m)
+        ego = self._ego(vehicle, offset, lane_ending=lane_ending)
+        current_ttc = self._plan_ttc(plan.trajectory, obstacles, ego, t_now, plan.shift_m)
         periodic = now - plan.last_replan_s >= p.replan_interval_s - 1e-9 and remaining >= p.min_replan_duration_s
         periodic = periodic or plan.shift_m != 0.0  # a plan carried onto a new edge is redone in its frame
         unsafe = current_ttc < self.t_safe_s
         if not (periodic or unsafe) or vehicle.speed_m_s < MIN_PLANNING_SPEED_M_S:
             return False, False
-        ego = self._ego(vehicle, offset, self._lateral_state(vehicle, now))
+        ego = self._ego(vehicle, offset, self._lateral_state(vehicle, now), lane_ending=lane_ending)
         destination = plan.target_d_m
 
         def duration_to(target_d: float) -> float:
@@ -595,7 +653,9 @@ class EgoController:
 
         given_up = None
         try:
-            trajectory, ttc = self._plan_to(ego, obstacles, destination, duration_to(destination))
+            trajectory, ttc = self._plan_to(ego, obstacles, destination, duration_to(destination),
+                                            room_m=plan.exit_by_m - vehicle.distance_m,
+                                            inside_tolerance_m=self._inside_tolerance(vehicle))
             lane_width = self.kernel.lane_widths(vehicle.edge_id)[plan.reference_lane_index]
             if ttc < self.t_safe_s and abs(offset - plan.origin_d_m) < 0.5 * lane_width:
                 back, back_ttc = self._plan_to(ego, obstacles, plan.origin_d_m,
@@ -607,7 +667,8 @@ class EgoController:
             plan.last_replan_s = now
             return False, True
         self._plan = ActivePlan(trajectory, now, plan.reference_lane_index, destination, now,
-                                edge_id=plan.edge_id, origin_d_m=plan.origin_d_m, given_up_d_m=given_up)
+                                edge_id=plan.edge_id, origin_d_m=plan.origin_d_m, given_up_d_m=given_up,
+                                exit_by_m=plan.exit_by_m)
         self.state = "abort" if self._plan.aborting else "lane_change"
         return True, False
 
