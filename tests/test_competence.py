@@ -365,47 +365,47 @@ def test_min_gap_alone_decides_when_a_car_pulling_away_just_ahead_is_cut_behind(
     assert start_index(controller) == expected and expected > 5
 
 
-def follower_min_ttc(gap_m: float, closing_m_s: float, decel_m_s2: float, t_from_s: float, t_to_s: float) -> float:
+def closing_min_ttc(gap_m: float, closing_m_s: float, easing_m_s2: float, t_from_s: float, t_to_s: float) -> float:
     """Oracle: min over t in [t_from, t_to] (0.1 s samples) of the car-following TTC gap(t) / closing(t) of a
-    follower closing at ``closing_m_s`` [m/s] and braking at ``decel_m_s2`` [m/s2] (constant, until it no
-    longer closes); +inf once it does not close."""
+    pair closing at ``closing_m_s`` [m/s] whose closing speed falls at ``easing_m_s2`` [m/s2] (constant);
+    +inf once it does not close."""
     best = math.inf
     for t in np.arange(t_from_s, t_to_s + 1e-9, DT_S):
-        closing = closing_m_s - decel_m_s2 * t
+        closing = closing_m_s - easing_m_s2 * t
         if closing <= 0.0:
             continue
-        gap = gap_m - closing_m_s * t + 0.5 * decel_m_s2 * t * t
+        gap = gap_m - closing_m_s * t + 0.5 * easing_m_s2 * t * t
         best = min(best, gap / closing if gap > 0 else 0.0)
     return best
 
 
 @pytest.mark.parametrize("margin_s", [0.5, 1.5])
-def test_accept_margin_alone_decides_the_start_behind_a_braking_follower(margin_s: float) -> None:
-    """Speed alignment off, MOBIL's limit out of the way. F in lane 1, its front 12 m behind the ego's
-    rear, closes at 6 m/s and brakes at 2 m/s2 down to the ego's 20 m/s (its closing speed falls, so the
-    predicted TTC rises; it stops closing 3 m behind). The change starts at the first step whose
-    predicted minimum TTC over the overlapping part of the plan (t_o to T + 1 s) is >= T_safe +
-    accept_margin_s, computed here in closed form from the logged gap and closing speed."""
-    decel = 2.0  # [m/s2]
+def test_accept_margin_alone_decides_the_start_behind_an_accelerating_leader(margin_s: float) -> None:
+    """Speed alignment off. L in lane 1, its rear 12 m ahead of the ego's front, drives 6 m/s slower than
+    the ego (20 m/s) and accelerates at 2 m/s2 up to 26 m/s (the closing speed falls, so the predicted TTC
+    rises; the gap bottoms out at 3 m). The change starts at the first step whose predicted minimum TTC
+    over the overlapping part of the plan (t_o to T + 1 s) is >= T_safe + accept_margin_s, computed here
+    in closed form from the logged gap and closing speed."""
+    easing = 2.0  # [m/s2]
     kernel = road()
     add(kernel, "ego", 0, 200.0, 20.0)
-    add(kernel, "F", 1, 200.0 - LENGTH_M - 12.0, 26.0)
+    add(kernel, "L", 1, 200.0 + 12.0 + LENGTH_M, 14.0)
     kernel.step()
     parameters = controller_parameters(20.0, accept_margin_s=margin_s, acceleration_filter_s=DT_S,
-                                       gaps=GapParameters(speed_alignment=False, safe_braking_m_s2=1e9))
+                                       gaps=GapParameters(speed_alignment=False))
     controller = EgoController(kernel, "quintic", parameters, LaneMission("ego", 1))
     samples: list[tuple[float, float]] = []
 
     def script(k: FakeKernel, t: float) -> None:
-        f = k.ego_state("F")
-        samples.append((k.ego_state("ego").lane_pos_m - LENGTH_M - f.lane_pos_m, f.speed_m_s - 20.0))
-        k.set_ego_speed("F", max(20.0, f.speed_m_s - decel * DT_S))
+        leader = k.ego_state("L")
+        samples.append((leader.lane_pos_m - LENGTH_M - k.ego_state("ego").lane_pos_m, 20.0 - leader.speed_m_s))
+        k.set_ego_speed("L", min(26.0, leader.speed_m_s + easing * DT_S))
 
     assert not drive(controller, kernel, 8.0, script)
     t_overlap = math.ceil(OVERLAP_U * DURATION_S / DT_S - 1e-9) * DT_S
     threshold = ControllerParameters().planner.t_safe_s + margin_s
-    # the filter's time constant is one step, so F is predicted with its last step's acceleration: exactly
-    # -2 m/s2 from the second step on (fake kernel accelerations are exact)
+    # the filter's time constant is one step, so L is predicted with its last step's acceleration: exactly
+    # +2 m/s2 from the second step on (fake kernel accelerations are exact)
     expected = next(i for i, (gap, closing) in enumerate(samples) if i >= 1 and
-                    follower_min_ttc(gap, closing, decel, t_overlap, DURATION_S + 1.0) >= threshold - 1e-9)
+                    closing_min_ttc(gap, closing, easing, t_overlap, DURATION_S + 1.0) >= threshold - 1e-9)
     assert start_index(controller) == expected and expected > 3

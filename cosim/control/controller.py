@@ -62,6 +62,7 @@ INSIDE_MIN_TOLERANCE_M = 0.2  # [m] smallest tolerance of "the body is inside th
 LANE_WIDTH_FALLBACK_M = 3.2  # [m] lane width assumed when no normal edge is known
 INSIDE_PHASE = 0.64  # [-] phase u of a rest-to-rest quintic at which it has covered 78 % of the way (3.2 m
 #                      lane, 1.8 m body: the body is inside the target lane)
+LATERAL_CLEARANCE_M = 0.3  # [m] the lateral motion pauses rather than come closer to a vehicle alongside
 FITTING_PLANNER = "quintic"  # the closed-form rest-to-rest quintic: exactly the requested duration
 ROOM_SHARE = 0.8  # [-] a change out of an ending lane plans to be inside the target lane within this share
 #                    of the room left
@@ -342,6 +343,11 @@ class EgoController:
             # instead of stopping in one step
             self._plan.start_time_s += dt * (1.0 - max(vehicle.speed_m_s, 0.0) / CREEP_SPEED_M_S)
             self.state = "hold"
+        if self._plan is not None and not replanned and self._sideswipe_risk(vehicle, neighbours, now, dt):
+            # a vehicle alongside on the side the ego moves to is closer than LATERAL_CLEARANCE_M: the lateral
+            # motion pauses this step (the plan's clock stops), whatever the plan says
+            self._plan.start_time_s += dt
+            self.state = "hold"
         if on_road and (waiting_for is not None or self._asking):
             kernel.ask_for_gap(ego_id, waiting_for, discretionary=route_lane(vehicle, lane_ends) is None)
             self._asking = waiting_for is not None
@@ -380,7 +386,11 @@ class EgoController:
             # until the body is inside); below creep speed the plan's clock runs at v / v_creep, so there
             # that time is a distance, and the cap holds at any speed. The stop at the lane end is lifted.
             room = plan.exit_by_m - vehicle.distance_m
-            inside_cap = room / inside
+            # ... and so that it can brake at ``stop_decel_m_s2`` to creep speed in time for a creep over
+            # the rest (a replan may lengthen the inside time; this keeps the braking for it comfortable)
+            before_creep = room - CREEP_SPEED_M_S * inside
+            braking_cap = math.sqrt(CREEP_SPEED_M_S ** 2 + 2.0 * longitudinal.stop_decel_m_s2 * max(before_creep, 0.0))
+            inside_cap = min(room / inside, braking_cap)
             stop = math.inf
         cap = alignment_acceleration(self.gap_choice, vehicle.speed_m_s, p.gaps) if waiting else math.inf
         speed = next_speed(vehicle.speed_m_s, neighbours, vehicle.length_m, vehicle.width_m, longitudinal,
@@ -403,6 +413,28 @@ class EgoController:
         elif math.isfinite(lane_end):
             speed = min(speed, max(0.0, lane_end - longitudinal.lane_end_margin_m) / dt)
         return speed
+
+    @staticmethod
+    def _own_follower(obstacle: ObstacleState, ego: EgoState) -> bool:
+        """Whether ``obstacle`` is behind the ego and overlaps it laterally now (a follower in its lane)."""
+        return obstacle.s < 0.0 and abs(obstacle.d - ego.d) < 0.5 * (obstacle.width + ego.width)
+
+    def _sideswipe_risk(self, vehicle: VehicleState, neighbours: tuple[NeighbourState, ...], now: float,
+                        dt: float) -> bool:
+        """Whether the plan's next lateral move brings the ego within ``LATERAL_CLEARANCE_M`` [m] of a
+        vehicle alongside (longitudinal overlap of the bodies) on the side it moves to."""
+        plan = self._plan
+        assert plan is not None
+        move = plan.d_at(now + dt) - plan.d_at(now)
+        if abs(move) < 1e-9:
+            return False
+        for n in neighbours:
+            if abs(n.rel_s_m) >= 0.5 * (vehicle.length_m + n.length_m) or n.rel_d_m * move <= 0.0:
+                continue
+            clearance = abs(n.rel_d_m) - 0.5 * (vehicle.width_m + n.width_m)
+            if clearance - abs(move) < LATERAL_CLEARANCE_M:
+                return True
+        return False
 
     def _longitudinal(self, vehicle: VehicleState) -> LongitudinalParameters:
         """The speed controller's parameters with the desired speed of the ego's lane now: its limit times
@@ -452,8 +484,16 @@ class EgoController:
         """Predicted minimum TTC [s] of a plan from plan time ``start_s`` [s] (:func:`predicted_min_ttc`).
         The ego's acceleration over the plan: the one it has, or the one the speed controller will give it
         while the manoeuvre runs (no gap alignment then): the smaller TTC of the two counts. The same rule
-        accepts a change and judges it while it runs, so only a change of the traffic flips the decision."""
+        accepts a change and judges it while it runs, so only a change of the traffic flips the decision.
+        Vehicles behind the ego are predicted with their acceleration clipped at 0 (no further braking);
+        a follower already in the ego's lane (behind it and overlapping it laterally now) is left out: a
+        manoeuvre that moves the ego away from it creates no conflict with it (it must keep its distance
+        whatever the ego does, and does, as SUMO sees the ego in that lane until its centre leaves)."""
         p = self.parameters
+        # a vehicle behind the ego is not predicted to brake on (it may be queueing and go again: a braking
+        # follower that then accelerates drove into a creeping merger); one ahead keeps its acceleration
+        obstacles = tuple(o if o.s >= 0.0 or o.acceleration >= 0.0 else replace(o, acceleration=0.0)
+                          for o in obstacles if not self._own_follower(o, ego))
         return min(predicted_min_ttc(trajectory, obstacles, ego, start_s=start_s, min_gap_m=p.min_gap_m,
                                      ego_accel_m_s2=accel, ego_max_speed_m_s=self._ego_ceiling_m_s,
                                      end_s=trajectory.end_time + p.check_after_s, step_s=p.check_step_s,
