@@ -135,3 +135,31 @@ def test_without_asking_nobody_opens_a_gap_early(merge_road: dict[str, Path], ca
     before SUMO deems the change urgent, ~11 s in; discretionary: never within the run)."""
     braking, _done, collisions = run_case(merge_road, case, SilentKernel())
     assert braking > 8.0 and collisions == 0
+
+
+def test_asking_on_and_off_never_moves_the_ego_itself(merge_road: dict[str, Path]) -> None:
+    """SUMO must never execute a discretionary request itself: the ego in A_1 beside the A_2 platoon asks
+    for A_2 for 1 s, stops for 1 s, and so on (a mission whose target flickers), holding its lane with
+    ``track``; its lateral offset stays within SUMO's 1e-4 m dead band (before the request was cancelled
+    on stopping, SUMO executed it in one step: a 1.0 m jump)."""
+    kernel = LibsumoKernel()
+    kernel.start(RunOptions(net_file=merge_road["net"], route_files=(merge_road["types"],), seed=0))
+    try:
+        for i in range(COUNT):
+            kernel.add_vehicle(f"p{i:02d}", ["A", "B"], type_id="hdv", depart_lane_index=2,
+                               depart_pos_m=FIRST_M + SPACING_M * i, depart_speed_m_s=SPEED_M_S)
+        kernel.add_vehicle("ego", ["A", "B"], type_id="egoT", depart_lane_index=1,
+                           depart_pos_m=FIRST_M + SPACING_M * ALONGSIDE, depart_speed_m_s=SPEED_M_S)
+        kernel.step()
+        kernel.take_over("ego")
+        largest = 0.0
+        for k in range(100):
+            asking = (k // 10) % 2 == 0
+            kernel.ask_for_gap("ego", 2 if asking else None, discretionary=True)
+            ego = kernel.ego_state("ego")
+            kernel.track("ego", ego.distance_m + SPEED_M_S * kernel.step_length_s, 0.0, 1)
+            kernel.step()
+            largest = max(largest, abs(kernel.offset_from_lane("ego", 1)))
+        assert largest < 1e-4
+    finally:
+        kernel.close()

@@ -26,7 +26,7 @@ from cosim.sumo.constants import EGO_MAX_SPEED_LAT_M_S
 from cosim.sumo.kernel import Collision, NeighbourState, RunOptions, VehicleState, lane_centre_offset
 
 DEFAULT_MAX_SPEED_LAT_M_S = 1.0  # [m/s] SUMO's default vType maxSpeedLat
-LATERAL_TOLERANCE_M = 1e-6  # [m] a lateral command below this is sent as exactly 0.0 (as LibsumoKernel does)
+LATERAL_TOLERANCE_M = 1e-4  # [m] a lateral command below this is sent as exactly 0.0 (as LibsumoKernel does)
 
 
 @dataclass(frozen=True)

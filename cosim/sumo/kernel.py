@@ -196,9 +196,9 @@ class SimulationKernel(Protocol):
     def track(self, ego_id: str, s_next_m: float, d_next_m: float, reference_lane_index: int) -> None:
         """Command the next step so that afterwards ``distance_m == s_next_m`` and
         ``offset_from_lane(ego, reference_lane_index) == d_next_m``; call before :meth:`step`, every step
-        (the speed holds, the lateral move does not). On an internal edge the lateral position is held. A lateral
-        move below 1e-6 m is sent as exactly 0.0: SUMO's drivers help a waiting ego only while its lateral
-        command is exactly zero (DESIGN 8)."""
+        (the speed holds, the lateral move does not). On an internal edge the lateral position is held. A
+        lateral move below 1e-4 m (SUMO's dead band) is sent as exactly 0.0: SUMO's drivers help a waiting
+        ego only while its lateral command is exactly zero (DESIGN 8)."""
 
     def collisions(self) -> tuple[Collision, ...]:
         """Collisions SUMO reported in the last step (not deduplicated)."""

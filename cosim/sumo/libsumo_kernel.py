@@ -57,6 +57,8 @@ Backend = Literal["libsumo", "traci"]
 NeighbourQuery = Literal["context", "scan"]
 CONTEXT_MARGIN_M = 30.0  # [m] extra subscription radius: covers front-bumper vs centre distances (trucks)
 LATERAL_TOLERANCE_M = 1e-6  # [m] a lateral command below this is "hold the lane"
+HOLD_DEAD_BAND_M = 1e-4  # [m] SUMO does not execute a changeSublane below about this; such a command is sent
+#                          as exactly 0.0, which SUMO's drivers need to see to help a waiting ego (DESIGN 8)
 TRACI_RETRY_WAIT_S = 0.05  # [s] between attempts to connect to a starting sumo process
 TRACI_CONNECT_RETRIES = 600  # 30 s in all: large networks load slowly
 
@@ -598,6 +600,9 @@ class LibsumoKernel:
             vehicle.changeLane(ego_id, int(target_lane_index), ASK_DURATION_S)
         elif ego_id in self._asking:
             self._asking.discard(ego_id)
+            # the last request lasts ASK_DURATION_S: replace it by one to stay in the current lane, or SUMO
+            # executes it (aggressively, in mode 0) as soon as the lateral limit is back
+            vehicle.changeLane(ego_id, int(vehicle.getLaneIndex(ego_id)), ASK_DURATION_S)
             vehicle.setLaneChangeMode(ego_id, LANE_CHANGE_MODE_ALL_OFF)
             vehicle.setMaxSpeedLat(ego_id, self._max_speed_lat.get(ego_id, EGO_MAX_SPEED_LAT_M_S))
 
@@ -614,12 +619,12 @@ class LibsumoKernel:
     def track(self, ego_id: str, s_next_m: float, d_next_m: float, reference_lane_index: int) -> None:
         """Command the next step: odometer to ``s_next_m`` [m], offset from lane ``reference_lane_index`` to
         ``d_next_m`` [m]. On a junction's internal edge the lateral position is held; a move below
-        ``LATERAL_TOLERANCE_M`` is sent as exactly 0.0 (DESIGN 8)."""
+        ``HOLD_DEAD_BAND_M`` (SUMO would not execute it) is sent as exactly 0.0 (DESIGN 8)."""
         ego = self.ego_state(ego_id)
         self.set_ego_speed(ego_id, (s_next_m - ego.distance_m) / self._step_length_s)
         d_now = self.offset_from_lane(ego_id, reference_lane_index)
         shift = 0.0 if math.isnan(d_now) else d_next_m - d_now
-        if abs(shift) < LATERAL_TOLERANCE_M:
+        if abs(shift) < HOLD_DEAD_BAND_M:
             shift = 0.0  # exactly: any leftover (even 1e-15 m) stops SUMO's drivers helping (DESIGN 8)
         if not self._sublane and abs(shift) > LATERAL_TOLERANCE_M:
             raise SimulationError("lateral tracking needs the sublane model (RunOptions.lateral_resolution_m)")
