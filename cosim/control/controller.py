@@ -337,11 +337,13 @@ class EgoController:
         elif on_road and self._plan is None and abs(offset) > RECENTRE_TOLERANCE_M \
                 and vehicle.speed_m_s >= MIN_PLANNING_SPEED_M_S:
             replanned, fallback = self._recentre(vehicle, neighbours, offset, now)
-        if self._plan is not None and vehicle.speed_m_s < CREEP_SPEED_M_S and not replanned:
+        speed = self._speed(vehicle, neighbours, lane_end, now, waiting=waiting_for is not None)
+        slowest = min(vehicle.speed_m_s, speed)  # [m/s] of now and the coming step
+        if self._plan is not None and slowest < CREEP_SPEED_M_S and not replanned:
             # a car cannot move sideways at (almost) rest (SUMO would turn its body across the road): below
-            # creep speed the plan's clock runs at v / v_creep, so lateral motion fades out with the speed
-            # instead of stopping in one step
-            self._plan.start_time_s += dt * (1.0 - max(vehicle.speed_m_s, 0.0) / CREEP_SPEED_M_S)
+            # creep speed the plan's clock runs at v / v_creep (v: the lower of the present and the commanded
+            # speed), so lateral motion fades out with the speed instead of stopping in one step
+            self._plan.start_time_s += dt * (1.0 - max(slowest, 0.0) / CREEP_SPEED_M_S)
             self.state = "hold"
         if self._plan is not None and not replanned and self._sideswipe_risk(vehicle, neighbours, now, dt):
             # a vehicle alongside on the side the ego moves to is closer than LATERAL_CLEARANCE_M: the lateral
@@ -354,7 +356,6 @@ class EgoController:
 
         plan_d = self._plan.d_at(now) if self._plan else 0.0
         d_next = self._plan.d_at(now + dt) if self._plan else 0.0
-        speed = self._speed(vehicle, neighbours, lane_end, now, waiting=waiting_for is not None)
         if p.respect_right_of_way_m > 0.0:
             near_junction = not on_road or kernel.distance_to_lane_end_m(ego_id) <= p.respect_right_of_way_m
             if near_junction != self._respecting:
