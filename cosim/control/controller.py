@@ -62,6 +62,8 @@ INSIDE_MIN_TOLERANCE_M = 0.2  # [m] smallest tolerance of "the body is inside th
 LANE_WIDTH_FALLBACK_M = 3.2  # [m] lane width assumed when no normal edge is known
 INSIDE_PHASE = 0.64  # [-] phase u of a rest-to-rest quintic at which it has covered 78 % of the way (3.2 m
 #                      lane, 1.8 m body: the body is inside the target lane)
+RUNNING_GAP_SHARE = 0.5  # [-] a running change keeps to this share of min_gap_m (acceptance: all of it)
+QUEUE_SPEED_M_S = 5.0  # [m/s] a vehicle behind the ego slower than this is predicted at constant speed
 LATERAL_CLEARANCE_M = 0.3  # [m] the lateral motion pauses rather than come closer to a vehicle alongside
 FITTING_PLANNER = "quintic"  # the closed-form rest-to-rest quintic: exactly the requested duration
 ROOM_SHARE = 0.8  # [-] a change out of an ending lane plans to be inside the target lane within this share
@@ -416,6 +418,11 @@ class EgoController:
         return speed
 
     @staticmethod
+    def _follower_acceleration(obstacle: ObstacleState) -> float:
+        """[m/s2] the acceleration a vehicle behind the ego is predicted with (see :meth:`_plan_ttc`)."""
+        return 0.0 if obstacle.speed < QUEUE_SPEED_M_S else max(obstacle.acceleration, 0.0)
+
+    @staticmethod
     def _own_follower(obstacle: ObstacleState, ego: EgoState) -> bool:
         """Whether ``obstacle`` is behind the ego and overlaps it laterally now (a follower in its lane)."""
         return obstacle.s < 0.0 and abs(obstacle.d - ego.d) < 0.5 * (obstacle.width + ego.width)
@@ -463,8 +470,8 @@ class EgoController:
                         length=vehicle.length_m, width=vehicle.width_m)
 
     def _plan_to(self, ego: EgoState, obstacles: tuple[ObstacleState, ...], target_d: float,
-                 duration: float, *, room_m: float = math.inf,
-                 inside_tolerance_m: float = 0.0) -> tuple[Trajectory, float]:
+                 duration: float, *, room_m: float = math.inf, inside_tolerance_m: float = 0.0,
+                 running: bool = False) -> tuple[Trajectory, float]:
         """Plan to ``target_d`` [m] over ``duration`` [s]; return it with its predicted minimum TTC [s].
         With a finite ``room_m`` [m] (the distance to the exit point of an ending lane), a plan whose body
         would not be inside the target lane (within ``inside_tolerance_m`` of ``target_d``) within
@@ -476,30 +483,44 @@ class EgoController:
                 > ROOM_SHARE * room_m:
             trajectory = self._fitting_planner.plan(PlanRequest(ego, lane_change(target_d, duration), obstacles)).trajectory
             self.plans_made += 1
-        ttc = self._plan_ttc(trajectory, obstacles, ego, 0.0)
+        ttc = self._plan_ttc(trajectory, obstacles, ego, 0.0, running=running)
         self.last_plan_ttc_s = ttc
         return trajectory, ttc
 
     def _plan_ttc(self, trajectory: Trajectory, obstacles: tuple[ObstacleState, ...], ego: EgoState,
-                  start_s: float, d_shift_m: float = 0.0) -> float:
+                  start_s: float, d_shift_m: float = 0.0, *, running: bool = False) -> float:
         """Predicted minimum TTC [s] of a plan from plan time ``start_s`` [s] (:func:`predicted_min_ttc`).
         The ego's acceleration over the plan: the one it has, or the one the speed controller will give it
         while the manoeuvre runs (no gap alignment then): the smaller TTC of the two counts. The same rule
         accepts a change and judges it while it runs, so only a change of the traffic flips the decision.
-        Vehicles behind the ego are predicted with their acceleration clipped at 0 (no further braking);
+        A change that runs (``running``) keeps to ``RUNNING_GAP_SHARE`` x ``min_gap_m`` (hysteresis, as
+        T_safe + ``accept_margin_s`` vs T_safe: a queue creeping up behind a zipper merger must not make it
+        abort at once); behind the ego, a vehicle slower than ``QUEUE_SPEED_M_S`` needs only the share
+        speed / ``QUEUE_SPEED_M_S`` of it. Vehicles behind the ego are predicted with their acceleration clipped at 0 (no
+        further braking),
+        and at constant speed when slower than ``QUEUE_SPEED_M_S`` (a queue creeping behind the ego reacts to
+        it; extrapolating its creep over a long plan made every zipper attempt look unsafe);
         a follower already in the ego's lane (behind it and overlapping it laterally now) is left out: a
         manoeuvre that moves the ego away from it creates no conflict with it (it must keep its distance
         whatever the ego does, and does, as SUMO sees the ego in that lane until its centre leaves)."""
         p = self.parameters
         # a vehicle behind the ego is not predicted to brake on (it may be queueing and go again: a braking
         # follower that then accelerates drove into a creeping merger); one ahead keeps its acceleration
-        obstacles = tuple(o if o.s >= 0.0 or o.acceleration >= 0.0 else replace(o, acceleration=0.0)
+        obstacles = tuple(o if o.s >= 0.0 else replace(o, acceleration=self._follower_acceleration(o))
                           for o in obstacles if not self._own_follower(o, ego))
-        return min(predicted_min_ttc(trajectory, obstacles, ego, start_s=start_s, min_gap_m=p.min_gap_m,
+        min_gap = p.min_gap_m * (RUNNING_GAP_SHARE if running else 1.0)
+        # a slow vehicle behind (a queue) needs a gap in proportion to its speed: it car-follows the ego
+        # and can stop within it (at QUEUE_SPEED_M_S and above, all of min_gap_m)
+        groups: dict[float, list[ObstacleState]] = {}
+        for o in obstacles:
+            share = min(1.0, o.speed / QUEUE_SPEED_M_S) if o.s < 0.0 else 1.0
+            groups.setdefault(min_gap * share, []).append(o)
+        return min(predicted_min_ttc(trajectory, tuple(group), ego, start_s=start_s, min_gap_m=gap,
                                      ego_accel_m_s2=accel, ego_max_speed_m_s=self._ego_ceiling_m_s,
                                      end_s=trajectory.end_time + p.check_after_s, step_s=p.check_step_s,
                                      d_shift_m=d_shift_m)
-                   for accel in {self._ego_accel_m_s2, self._free_accel_m_s2})
+                   for accel in {self._ego_accel_m_s2, self._free_accel_m_s2} for gap, group in groups.items()) \
+            if groups else math.inf
 
     def _next_lane(self, vehicle: VehicleState, target: int) -> int | None:
         """The next lane towards lane ``target`` (one lane per manoeuvre); None when the edge lacks it."""
@@ -677,7 +698,7 @@ class EgoController:
         remaining = plan.remaining_s(now)
         lane_ending = math.isfinite(plan.exit_by_m)
         ego = self._ego(vehicle, offset, lane_ending=lane_ending)
-        current_ttc = self._plan_ttc(plan.trajectory, obstacles, ego, t_now, plan.shift_m)
+        current_ttc = self._plan_ttc(plan.trajectory, obstacles, ego, t_now, plan.shift_m, running=True)
         periodic = now - plan.last_replan_s >= p.replan_interval_s - 1e-9 and remaining >= p.min_replan_duration_s
         periodic = periodic or plan.shift_m != 0.0  # a plan carried onto a new edge is redone in its frame
         unsafe = current_ttc < self.t_safe_s
@@ -696,7 +717,7 @@ class EgoController:
         try:
             trajectory, ttc = self._plan_to(ego, obstacles, destination, duration_to(destination),
                                             room_m=plan.exit_by_m - vehicle.distance_m,
-                                            inside_tolerance_m=self._inside_tolerance(vehicle))
+                                            inside_tolerance_m=self._inside_tolerance(vehicle), running=True)
             lane_width = self.kernel.lane_widths(vehicle.edge_id)[plan.reference_lane_index]
             if ttc < self.t_safe_s and abs(offset - plan.origin_d_m) < 0.5 * lane_width:
                 back, back_ttc = self._plan_to(ego, obstacles, plan.origin_d_m,
