@@ -191,7 +191,10 @@ class Runs:
                     self.net(name.replace("blocker", "curve")), name,
                     run_table="[run]\nduration_s = 16.0\nwarmup_s = 1.0\ndensity_veh_h_lane = 0.0\n",
                     ego=f"[ego]\nroute = {route}\ndepart_lane = 0\ndepart_pos_m = 20.0\ndepart_speed_m_s = 20.0\n",
-                    controller="[controller]\n[controller.longitudinal]\ndesired_speed_m_s = 20.0\n",
+                    # speed alignment off: the ego would drop back behind the car alongside (gap selection),
+                    # and the case is a car that stays alongside
+                    controller="[controller]\n[controller.longitudinal]\ndesired_speed_m_s = 20.0\n"
+                               "[controller.gaps]\nspeed_alignment = false\n",
                     extra=f'[[vehicles]]\nid = "blocker"\ntype = "slow_leader"\nroute = {route}\ndepart_lane = 1\n'
                           "depart_pos_m = 20.0\ndepart_speed_m_s = 20.0\nmax_speed_m_s = 20.0\nkeep_lane = true\n")
         return self.scenarios[name]
