@@ -39,8 +39,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from cosim.control.longitudinal import LongitudinalParameters, next_speed
-from cosim.control.mission import LaneMission, Mission
+from cosim.control.gaps import GapChoice, GapParameters, alignment_acceleration, choose_gap, follower_braking
+from cosim.control.longitudinal import LongitudinalParameters, idm_acceleration, leaders, next_speed
+from cosim.control.mission import LaneMission, Mission, route_lane
 from cosim.control.perception import AccelerationFilter, perceive, usable
 from cosim.errors import InputError, PlanningError
 from cosim.planning import EgoState, ObstacleState, PlannerParameters, PlanRequest, lane_change, make_planner
@@ -54,6 +55,19 @@ from cosim.sumo.kernel import NeighbourState, SimulationKernel, VehicleState, la
 
 RECENTRE_TOLERANCE_M = 0.05  # [m] without a plan, an ego further than this from its lane centre re-centres
 CREEP_SPEED_M_S = 1.0  # [m/s] below this a running lateral plan is paused ("hold")
+LANE_END_CHANGE_MARGIN_M = 1.0  # [m] during a manoeuvre at a lane end the ego may drive to this short of it
+DURATION_STEP_S = 0.25  # [s] a bounded manoeuvre's duration grows in these steps until it keeps the bounds
+MAX_DURATION_STEPS = 40  # at most 10 s longer than the nominal
+INSIDE_MIN_TOLERANCE_M = 0.2  # [m] smallest tolerance of "the body is inside the target lane" (narrow lanes)
+LANE_WIDTH_FALLBACK_M = 3.2  # [m] lane width assumed when no normal edge is known
+INSIDE_PHASE = 0.64  # [-] phase u of a rest-to-rest quintic at which it has covered 78 % of the way (3.2 m
+#                      lane, 1.8 m body: the body is inside the target lane)
+RUNNING_GAP_SHARE = 0.5  # [-] a running change keeps to this share of min_gap_m (acceptance: all of it)
+QUEUE_SPEED_M_S = 5.0  # [m/s] a vehicle behind the ego slower than this is predicted at constant speed
+LATERAL_CLEARANCE_M = 0.3  # [m] the lateral motion pauses rather than come closer to a vehicle alongside
+FITTING_PLANNER = "quintic"  # the closed-form rest-to-rest quintic: exactly the requested duration
+ROOM_SHARE = 0.8  # [-] a change out of an ending lane plans to be inside the target lane within this share
+#                    of the room left
 MIN_PLANNING_SPEED_M_S = 0.5  # [m/s] below this the ego does not start or replan a lateral manoeuvre (except
 #                               to leave a lane that ends: a stuck merger plans as if at this speed)
 
@@ -79,8 +93,9 @@ class ControllerParameters:
     neighbour_radius_m: float = 150.0       # [m] perception range around the ego's centre
     max_lateral_speed_m_s: float = EGO_MAX_SPEED_LAT_M_S  # [m/s] handed to SimulationKernel.take_over
     speed_limit_factor: float = 0.9         # [-] desired speed = min(longitudinal desired, factor x limit)
-    respect_right_of_way_m: float = 0.0    # [m] SUMO's right of way caps the ego's speed this close to the
-                                           # end of its lane and on internal (junction) edges; 0 = never
+    respect_right_of_way_m: float = 50.0   # [m] SUMO's right of way and signals cap the ego's speed this close
+                                           # to the end of its lane and on internal (junction) edges; 0 = never
+    gaps: GapParameters = field(default_factory=GapParameters)  # gap selection and acceptance (MOBIL)
 
     def __post_init__(self) -> None:
         for name in ("lane_change_duration_s", "replan_interval_s", "min_replan_duration_s", "check_step_s",
@@ -111,6 +126,9 @@ class ActivePlan:
     edge_id: str = ""
     shift_m: float = 0.0
     origin_d_m: float = 0.0
+    given_up_d_m: float | None = None  # [m] an abort's: the target of the change it gave up (to resume)
+    exit_by_m: float = math.inf  # [m] odometer by which a change out of an ending lane must have the body
+    #                              in the target lane (the lane's end less LANE_END_CHANGE_MARGIN_M)
 
     @property
     def aborting(self) -> bool:
@@ -126,6 +144,12 @@ class ActivePlan:
     def remaining_s(self, time_s: float) -> float:
         return self.trajectory.end_time - (time_s - self.start_time_s)
 
+    def inside_time_s(self, time_s: float, tolerance_m: float) -> float:
+        """Plan time [s] from ``time_s`` until the offset is within ``tolerance_m`` [m] of the target (the
+        body inside the target lane when the tolerance is half the lane width less half the body's)."""
+        return inside_time_s(self.trajectory, time_s - self.start_time_s, self.target_d_m - self.shift_m,
+                             tolerance_m)
+
 
 def feasible_duration_s(nominal_s: float, lateral_distance_m: float, speed_m_s: float,
                         planner: PlannerParameters) -> float:
@@ -138,12 +162,39 @@ def feasible_duration_s(nominal_s: float, lateral_distance_m: float, speed_m_s: 
     return max(nominal_s, 1.1 * by_acceleration, 1.1 * by_curvature)
 
 
+def inside_time_s(trajectory: Trajectory, from_s: float, target_d_m: float, tolerance_m: float) -> float:
+    """Plan time [s] from plan time ``from_s`` until d(t) is within ``tolerance_m`` [m] of ``target_d_m``
+    (41 samples to the plan's end); the time to the end if it never is."""
+    end = max(trajectory.end_time, from_s)
+    times = np.linspace(from_s, end, 41)
+    inside = np.abs(np.asarray(trajectory.d(times), dtype=float) - target_d_m) <= tolerance_m
+    return float(times[np.argmax(inside)] - from_s) if inside.any() else end - from_s
+
+
+def quintic_peaks(distance_m: float, speed_m_s: float, acceleration_m_s2: float,
+                  duration_s: float) -> tuple[float, float]:
+    """Peak |jerk| [m/s3] and |acceleration| [m/s2] of the quintic from (0, ``speed_m_s``,
+    ``acceleration_m_s2``) to (``distance_m``, 0, 0) over ``duration_s`` [s] (101 samples)."""
+    t = duration_s
+    d, v, a = distance_m, speed_m_s, acceleration_m_s2
+    # d(t) = v t + a/2 t^2 + c3 t^3 + c4 t^4 + c5 t^5 with d(T) = D, d'(T) = 0, d''(T) = 0
+    c3 = (20 * d - (12 * v * t) - 3 * a * t * t) / (2 * t ** 3)
+    c4 = (-30 * d + 16 * v * t + 3 * a * t * t) / (2 * t ** 4)
+    c5 = (12 * d - 6 * v * t - a * t * t) / (2 * t ** 5)
+    u = np.linspace(0.0, t, 101)
+    acc = a + 6 * c3 * u + 12 * c4 * u ** 2 + 20 * c5 * u ** 3
+    jerk = 6 * c3 + 24 * c4 * u + 60 * c5 * u ** 2
+    return float(np.max(np.abs(jerk))), float(np.max(np.abs(acc)))
+
+
 def predicted_min_ttc(trajectory: Trajectory, obstacles: tuple[ObstacleState, ...], ego: EgoState,
                       *, start_s: float, end_s: float, step_s: float, d_shift_m: float = 0.0,
-                      min_gap_m: float = 0.0, ego_accel_m_s2: float = 0.0) -> float:
+                      min_gap_m: float = 0.0, ego_accel_m_s2: float = 0.0,
+                      ego_max_speed_m_s: float = 70.0) -> float:
     """Minimum car-following TTC [s] (``cosim.planning.safety``) of the plan from plan time ``start_s`` to
     ``end_s`` [s] against every obstacle; the ego moves from ``s = 0`` at ``start_s`` with its speed and
-    constant acceleration ``ego_accel_m_s2`` [m/s2] (clipped at standstill, as obstacles are) along the
+    constant acceleration ``ego_accel_m_s2`` [m/s2] (clipped at standstill and at ``ego_max_speed_m_s``
+    [m/s], the fastest the speed controller will drive it) along the
     plan's d(t) + ``d_shift_m``; obstacles from time ``start_s`` on are predicted from their state at
     ``start_s``. For a vehicle the ego does not overlap laterally at ``start_s`` (one in another lane), a
     later overlapping bumper gap below ``min_gap_m`` [m] counts as TTC 0: a vehicle just ahead that pulls
@@ -153,7 +204,8 @@ def predicted_min_ttc(trajectory: Trajectory, obstacles: tuple[ObstacleState, ..
         return math.inf
     times = np.arange(start_s, end_s + 0.5 * step_s, step_s)
     ego_motion = predict(ObstacleState(s=0.0, d=0.0, speed=ego.speed, acceleration=ego_accel_m_s2,
-                                       length=ego.length, width=ego.width), times - start_s)
+                                       length=ego.length, width=ego.width,
+                                       max_speed=max(ego_max_speed_m_s, ego.speed)), times - start_s)
     ego_s, ego_vs = np.asarray(ego_motion.s, dtype=float), np.asarray(ego_motion.vs, dtype=float)
     ego_d = np.asarray(trajectory.d(times), dtype=float) + d_shift_m
     smallest = math.inf
@@ -183,6 +235,9 @@ class EgoController:
         self.parameters = parameters
         self.mission = mission
         self.planner = make_planner(planner, parameters.planner) if isinstance(planner, str) else planner
+        # out of an ending lane a plan must bring the body into the target lane before the end; when the
+        # planner's own plan (it may stretch the duration) does not, the closed-form quintic is used
+        self._fitting_planner = make_planner(FITTING_PLANNER, parameters.planner)
         self.rows: list[dict[str, object]] = []
         self.last_neighbours: tuple[NeighbourState, ...] = ()
         self.last_plan_ttc_s = math.inf
@@ -194,9 +249,13 @@ class EgoController:
         self._taken_over = False
         self._respecting = False
         self._ego_accel_m_s2 = 0.0
+        self._free_accel_m_s2 = 0.0  # [m/s2] the IDM acceleration without gap alignment, this step
+        self._ego_ceiling_m_s = math.inf  # [m/s] the fastest the ego will drive over a plan, this step
         self._acceleration_filter = AccelerationFilter(parameters.acceleration_filter_s)
         self._accelerations: dict[str, float] = {}
         self._next_gap_try_s = -math.inf
+        self._asking = False  # the ego asked SUMO's drivers for a gap last step (kernel.ask_for_gap)
+        self.gap_choice: GapChoice | None = None  # the gap chosen this step while waiting (None: none)
 
     @property
     def t_safe_s(self) -> float:
@@ -232,12 +291,23 @@ class EgoController:
         self.last_neighbours = sensed
         self._accelerations = self._acceleration_filter.update(neighbours, dt)
         self._ego_accel_m_s2 = vehicle.accel_m_s2
+        longitudinal = self._longitudinal(vehicle)
+        self._free_accel_m_s2 = idm_acceleration(vehicle.speed_m_s, leaders(
+            neighbours, vehicle.length_m, vehicle.width_m, longitudinal.lateral_margin_m,
+            merge_horizon_s=longitudinal.merge_horizon_s, ego_lateral_speed_m_s=vehicle.lateral_speed_m_s),
+            longitudinal)
         replanned = fallback = False
+        lane_ends = kernel.lane_ends(ego_id)
+        lane_ending = vehicle.lane_index < len(lane_ends) and math.isfinite(lane_ends[vehicle.lane_index])
+        # the fastest the ego will drive over a plan: its desired speed; in an ending lane at creep speed or
+        # below, creep speed (a change out of it then creeps until the centre has crossed, see _speed)
+        self._ego_ceiling_m_s = longitudinal.desired_speed_m_s
+        if lane_ending and vehicle.speed_m_s <= CREEP_SPEED_M_S + 1e-9:
+            self._ego_ceiling_m_s = CREEP_SPEED_M_S
 
         if self._plan is not None and self._plan.remaining_s(now) <= 1e-9:
             self._plan = None
             self.state = "keep"
-        lane_ends = kernel.lane_ends(ego_id)
         if self._plan is not None and not vehicle.edge_id.startswith(":") and vehicle.edge_id != self._plan.edge_id:
             self._remap_plan(vehicle)
         reference = self._plan.reference_lane_index if self._plan else vehicle.lane_index
@@ -246,37 +316,48 @@ class EgoController:
             self.mission.update(now, vehicle, neighbours, lane_ends)
         on_road = not math.isnan(offset)
         target = self.mission.target_lane(vehicle, neighbours, lane_ends) if on_road else None
+        lane_end = lane_ends[vehicle.lane_index] if lane_ending else math.inf
+        waiting_for: int | None = None  # the lane the ego waits to change into (it asks SUMO's drivers)
+        self.gap_choice = None
 
         if on_road and self._plan is None and target is not None and vehicle.lane_index != target:
-            lane_ending = vehicle.lane_index < len(lane_ends) and math.isfinite(lane_ends[vehicle.lane_index])
-            if now + 1e-9 >= self._next_gap_try_s and (vehicle.speed_m_s >= MIN_PLANNING_SPEED_M_S or lane_ending):
-                replanned, fallback = self._try_start(vehicle, neighbours, offset, now, target)
+            next_lane = self._next_lane(vehicle, target)
+            if next_lane is not None:
+                self.gap_choice = self._choose_gap(vehicle, neighbours, offset, next_lane, lane_end)
+                if now + 1e-9 >= self._next_gap_try_s and (vehicle.speed_m_s >= MIN_PLANNING_SPEED_M_S or lane_ending):
+                    replanned, fallback = self._try_start(vehicle, neighbours, offset, now, next_lane)
+                if self._plan is None:
+                    waiting_for = next_lane
+        elif on_road and self._plan is not None and self._plan.aborting:
+            # an abort is a bounded manoeuvre back to the lane it left (never replanned), but it gives way to
+            # a new attempt as soon as the gap it left is acceptable again ("hold" never lasts while a gap
+            # is open); at a lane end even at rest, as a zipper merge
+            if target is not None and target != vehicle.lane_index or lane_ending:
+                replanned, fallback = self._try_resume(vehicle, neighbours, offset, now, lane_ending)
         elif on_road and self._plan is not None:
             replanned, fallback = self._maybe_replan(vehicle, neighbours, offset, now)
         elif on_road and self._plan is None and abs(offset) > RECENTRE_TOLERANCE_M \
                 and vehicle.speed_m_s >= MIN_PLANNING_SPEED_M_S:
             replanned, fallback = self._recentre(vehicle, neighbours, offset, now)
-        if self._plan is not None and vehicle.speed_m_s < CREEP_SPEED_M_S and not replanned:
+        speed = self._speed(vehicle, neighbours, lane_end, now, waiting=waiting_for is not None)
+        slowest = min(vehicle.speed_m_s, speed)  # [m/s] of now and the coming step
+        if self._plan is not None and slowest < CREEP_SPEED_M_S and not replanned:
             # a car cannot move sideways at (almost) rest (SUMO would turn its body across the road): below
-            # creep speed the plan's clock runs at v / v_creep, so lateral motion fades out with the speed
-            # instead of stopping in one step
-            self._plan.start_time_s += dt * (1.0 - max(vehicle.speed_m_s, 0.0) / CREEP_SPEED_M_S)
+            # creep speed the plan's clock runs at v / v_creep (v: the lower of the present and the commanded
+            # speed), so lateral motion fades out with the speed instead of stopping in one step
+            self._plan.start_time_s += dt * (1.0 - max(slowest, 0.0) / CREEP_SPEED_M_S)
             self.state = "hold"
+        if self._plan is not None and not replanned and self._sideswipe_risk(vehicle, neighbours, now, dt):
+            # a vehicle alongside on the side the ego moves to is closer than LATERAL_CLEARANCE_M: the lateral
+            # motion pauses this step (the plan's clock stops), whatever the plan says
+            self._plan.start_time_s += dt
+            self.state = "hold"
+        if on_road and (waiting_for is not None or self._asking):
+            kernel.ask_for_gap(ego_id, waiting_for, discretionary=route_lane(vehicle, lane_ends) is None)
+            self._asking = waiting_for is not None
 
         plan_d = self._plan.d_at(now) if self._plan else 0.0
         d_next = self._plan.d_at(now + dt) if self._plan else 0.0
-        lane_end = lane_ends[vehicle.lane_index] if vehicle.lane_index < len(lane_ends) else math.inf
-        if self._plan is not None and not self._plan.aborting and math.isfinite(lane_end):
-            # leaving an ending lane: the stop at its end is lifted once the change can be finished before it
-            # (the centre, which decides SUMO's lane, crosses the line about half-way through the change)
-            if 0.5 * self._plan.remaining_s(now) * vehicle.speed_m_s <= lane_end:
-                lane_end = math.inf
-        longitudinal = p.longitudinal
-        limit = p.speed_limit_factor * kernel.speed_limit_m_s(ego_id)
-        if limit < longitudinal.desired_speed_m_s:
-            longitudinal = replace(longitudinal, desired_speed_m_s=limit)
-        speed = next_speed(vehicle.speed_m_s, neighbours, vehicle.length_m, vehicle.width_m, longitudinal, dt,
-                           stop_distance_m=lane_end)
         if p.respect_right_of_way_m > 0.0:
             near_junction = not on_road or kernel.distance_to_lane_end_m(ego_id) <= p.respect_right_of_way_m
             if near_junction != self._respecting:
@@ -289,51 +370,306 @@ class EgoController:
         self.rows.append(row)
         return row
 
+    def _speed(self, vehicle: VehicleState, neighbours: tuple[NeighbourState, ...], lane_end: float, now: float,
+               *, waiting: bool) -> float:
+        """Speed [m/s] for the next step: the IDM of :mod:`cosim.control.longitudinal` at the desired speed
+        ``speed_limit_factor`` x the lane's limit (capped by ``longitudinal.desired_speed_m_s``), the stop
+        before the end of an ending lane, the alignment with the chosen gap while waiting, and the creep of
+        a change out of an ending lane at (almost) rest."""
+        p, plan = self.parameters, self._plan
+        longitudinal = self._longitudinal(vehicle)
+        changing_out = plan is not None and not plan.aborting and math.isfinite(plan.exit_by_m)
+        inside = plan.inside_time_s(now, self._inside_tolerance(vehicle)) if changing_out else 0.0
+        changing_out = changing_out and inside > 1e-9  # until the body is inside the target lane
+        dt = self.kernel.step_length_s
+        stop, inside_cap = lane_end, math.inf
+        if changing_out:
+            # leaving an ending lane: the body must be inside the target lane by ``exit_by_m`` (the lane's
+            # end less LANE_END_CHANGE_MARGIN_M), so the speed is capped at (distance left) / (plan time
+            # until the body is inside); below creep speed the plan's clock runs at v / v_creep, so there
+            # that time is a distance, and the cap holds at any speed. The stop at the lane end is lifted.
+            room = plan.exit_by_m - vehicle.distance_m
+            # ... and so that it can brake at ``stop_decel_m_s2`` to creep speed in time for a creep over
+            # the rest (a replan may lengthen the inside time; this keeps the braking for it comfortable)
+            before_creep = room - CREEP_SPEED_M_S * inside
+            braking_cap = math.sqrt(CREEP_SPEED_M_S ** 2 + 2.0 * longitudinal.stop_decel_m_s2 * max(before_creep, 0.0))
+            inside_cap = min(room / inside, braking_cap)
+            stop = math.inf
+        cap = alignment_acceleration(self.gap_choice, vehicle.speed_m_s, p.gaps) if waiting else math.inf
+        speed = next_speed(vehicle.speed_m_s, neighbours, vehicle.length_m, vehicle.width_m, longitudinal,
+                           dt, stop_distance_m=stop, accel_cap_m_s2=cap,
+                           ego_lateral_speed_m_s=vehicle.lateral_speed_m_s)
+        speed = min(speed, max(inside_cap, 0.0))
+        if changing_out and vehicle.speed_m_s <= CREEP_SPEED_M_S + 1e-9:
+            speed = min(speed, CREEP_SPEED_M_S)  # creeping stays creeping (plans were checked at that speed)
+        if changing_out and speed < CREEP_SPEED_M_S:
+            # zipper: a change out of an ending lane started at (almost) rest creeps on, so that its lateral
+            # clock runs, as long as no leader is close and the lane end leaves room
+            room = plan.exit_by_m - vehicle.distance_m
+            free = self._free_accel_m_s2 > -longitudinal.comfortable_decel_m_s2
+            if free and room > 0.0:
+                creep = min(CREEP_SPEED_M_S, vehicle.speed_m_s + longitudinal.max_accel_m_s2 * dt,
+                            math.sqrt(2.0 * longitudinal.stop_decel_m_s2 * room))
+                speed = max(speed, creep)
+        if changing_out:  # never past the exit point in one step (the Euler update overshoots it)
+            speed = min(speed, max(0.0, plan.exit_by_m - vehicle.distance_m) / dt)
+        elif math.isfinite(lane_end):
+            speed = min(speed, max(0.0, lane_end - longitudinal.lane_end_margin_m) / dt)
+        return speed
+
+    @staticmethod
+    def _follower_acceleration(obstacle: ObstacleState) -> float:
+        """[m/s2] the acceleration a vehicle behind the ego is predicted with (see :meth:`_plan_ttc`)."""
+        return 0.0 if obstacle.speed < QUEUE_SPEED_M_S else max(obstacle.acceleration, 0.0)
+
+    @staticmethod
+    def _own_follower(obstacle: ObstacleState, ego: EgoState) -> bool:
+        """Whether ``obstacle`` is behind the ego and overlaps it laterally now (a follower in its lane)."""
+        return obstacle.s < 0.0 and abs(obstacle.d - ego.d) < 0.5 * (obstacle.width + ego.width)
+
+    def _sideswipe_risk(self, vehicle: VehicleState, neighbours: tuple[NeighbourState, ...], now: float,
+                        dt: float) -> bool:
+        """Whether the plan's next lateral move brings the ego within ``LATERAL_CLEARANCE_M`` [m] of a
+        vehicle alongside (longitudinal overlap of the bodies) on the side it moves to."""
+        plan = self._plan
+        assert plan is not None
+        move = plan.d_at(now + dt) - plan.d_at(now)
+        if abs(move) < 1e-9:
+            return False
+        for n in neighbours:
+            if abs(n.rel_s_m) >= 0.5 * (vehicle.length_m + n.length_m) or n.rel_d_m * move <= 0.0:
+                continue
+            clearance = abs(n.rel_d_m) - 0.5 * (vehicle.width_m + n.width_m)
+            if clearance - abs(move) < LATERAL_CLEARANCE_M:
+                return True
+        return False
+
+    def _longitudinal(self, vehicle: VehicleState) -> LongitudinalParameters:
+        """The speed controller's parameters with the desired speed of the ego's lane now: its limit times
+        ``speed_limit_factor``, capped by ``longitudinal.desired_speed_m_s``."""
+        p = self.parameters
+        desired = min(p.longitudinal.desired_speed_m_s,
+                      p.speed_limit_factor * self.kernel.speed_limit_m_s(vehicle.vehicle_id))
+        return replace(p.longitudinal, desired_speed_m_s=desired)
+
+    def _inside_tolerance(self, vehicle: VehicleState) -> float:
+        """[m] offset from a lane's centre within which the ego's body is inside the lane (half the lane
+        width less half the body's; on an internal edge the narrowest lane of the last normal edge)."""
+        edge = vehicle.edge_id if not vehicle.edge_id.startswith(":") else (self._plan.edge_id if self._plan else "")
+        widths = self.kernel.lane_widths(edge) if edge else (LANE_WIDTH_FALLBACK_M,)
+        return max(0.5 * (min(widths) - vehicle.width_m), INSIDE_MIN_TOLERANCE_M)
+
     # --- decisions -----------------------------------------------------------------------------------------
-    def _ego(self, vehicle, offset: float, lateral: tuple[float, float] = (0.0, 0.0)) -> EgoState:
-        return EgoState(s=0.0, d=offset, speed=max(vehicle.speed_m_s, MIN_PLANNING_SPEED_M_S),
+    def _ego(self, vehicle, offset: float, lateral: tuple[float, float] = (0.0, 0.0), *,
+             lane_ending: bool = False) -> EgoState:
+        """The ego as the planner sees it: at least ``MIN_PLANNING_SPEED_M_S``, and in an ending lane at
+        least ``CREEP_SPEED_M_S`` (the speed it creeps at while it changes out of it)."""
+        floor = CREEP_SPEED_M_S if lane_ending else MIN_PLANNING_SPEED_M_S
+        return EgoState(s=0.0, d=offset, speed=max(vehicle.speed_m_s, floor),
                         lateral_speed=lateral[0], lateral_acceleration=lateral[1],
                         length=vehicle.length_m, width=vehicle.width_m)
 
     def _plan_to(self, ego: EgoState, obstacles: tuple[ObstacleState, ...], target_d: float,
-                 duration: float) -> tuple[Trajectory, float]:
-        """Plan to ``target_d`` [m] over ``duration`` [s]; return it with its predicted minimum TTC [s]."""
+                 duration: float, *, room_m: float = math.inf, inside_tolerance_m: float = 0.0,
+                 running: bool = False) -> tuple[Trajectory, float]:
+        """Plan to ``target_d`` [m] over ``duration`` [s]; return it with its predicted minimum TTC [s].
+        With a finite ``room_m`` [m] (the distance to the exit point of an ending lane), a plan whose body
+        would not be inside the target lane (within ``inside_tolerance_m`` of ``target_d``) within
+        ``ROOM_SHARE`` of it at the ego's speed is replaced by the closed-form quintic over ``duration``."""
         result = self.planner.plan(PlanRequest(ego, lane_change(target_d, duration), obstacles))
         self.plans_made += 1
         trajectory = result.trajectory
-        ttc = predicted_min_ttc(trajectory, obstacles, ego, start_s=0.0, min_gap_m=self.parameters.min_gap_m,
-                                ego_accel_m_s2=self._ego_accel_m_s2,
-                                end_s=trajectory.end_time + self.parameters.check_after_s,
-                                step_s=self.parameters.check_step_s)
+        if math.isfinite(room_m) and ego.speed * inside_time_s(trajectory, 0.0, target_d, inside_tolerance_m) \
+                > ROOM_SHARE * room_m:
+            trajectory = self._fitting_planner.plan(PlanRequest(ego, lane_change(target_d, duration), obstacles)).trajectory
+            self.plans_made += 1
+        ttc = self._plan_ttc(trajectory, obstacles, ego, 0.0, running=running)
         self.last_plan_ttc_s = ttc
         return trajectory, ttc
 
-    def _try_start(self, vehicle, neighbours, offset: float, now: float, target: int) -> tuple[bool, bool]:
-        """Gap acceptance for the next lane towards lane ``target``; returns (replanned, fallback)."""
+    def _plan_ttc(self, trajectory: Trajectory, obstacles: tuple[ObstacleState, ...], ego: EgoState,
+                  start_s: float, d_shift_m: float = 0.0, *, running: bool = False) -> float:
+        """Predicted minimum TTC [s] of a plan from plan time ``start_s`` [s] (:func:`predicted_min_ttc`).
+        The ego's acceleration over the plan: the one it has, or the one the speed controller will give it
+        while the manoeuvre runs (no gap alignment then): the smaller TTC of the two counts. The same rule
+        accepts a change and judges it while it runs, so only a change of the traffic flips the decision.
+        A change that runs (``running``) keeps to ``RUNNING_GAP_SHARE`` x ``min_gap_m`` (hysteresis, as
+        T_safe + ``accept_margin_s`` vs T_safe: a queue creeping up behind a zipper merger must not make it
+        abort at once); behind the ego, a vehicle slower than ``QUEUE_SPEED_M_S`` needs only the share
+        speed / ``QUEUE_SPEED_M_S`` of it. Vehicles behind the ego are predicted with their acceleration clipped at 0 (no
+        further braking),
+        and at constant speed when slower than ``QUEUE_SPEED_M_S`` (a queue creeping behind the ego reacts to
+        it; extrapolating its creep over a long plan made every zipper attempt look unsafe);
+        a follower already in the ego's lane (behind it and overlapping it laterally now) is left out: a
+        manoeuvre that moves the ego away from it creates no conflict with it (it must keep its distance
+        whatever the ego does, and does, as SUMO sees the ego in that lane until its centre leaves)."""
+        p = self.parameters
+        # a vehicle behind the ego is not predicted to brake on (it may be queueing and go again: a braking
+        # follower that then accelerates drove into a creeping merger); one ahead keeps its acceleration
+        obstacles = tuple(o if o.s >= 0.0 else replace(o, acceleration=self._follower_acceleration(o))
+                          for o in obstacles if not self._own_follower(o, ego))
+        min_gap = p.min_gap_m * (RUNNING_GAP_SHARE if running else 1.0)
+        # a slow vehicle behind (a queue) needs a gap in proportion to its speed: it car-follows the ego
+        # and can stop within it (at QUEUE_SPEED_M_S and above, all of min_gap_m)
+        groups: dict[float, list[ObstacleState]] = {}
+        for o in obstacles:
+            share = min(1.0, o.speed / QUEUE_SPEED_M_S) if o.s < 0.0 else 1.0
+            groups.setdefault(min_gap * share, []).append(o)
+        return min(predicted_min_ttc(trajectory, tuple(group), ego, start_s=start_s, min_gap_m=gap,
+                                     ego_accel_m_s2=accel, ego_max_speed_m_s=self._ego_ceiling_m_s,
+                                     end_s=trajectory.end_time + p.check_after_s, step_s=p.check_step_s,
+                                     d_shift_m=d_shift_m)
+                   for accel in {self._ego_accel_m_s2, self._free_accel_m_s2} for gap, group in groups.items()) \
+            if groups else math.inf
+
+    def _next_lane(self, vehicle: VehicleState, target: int) -> int | None:
+        """The next lane towards lane ``target`` (one lane per manoeuvre); None when the edge lacks it."""
+        next_lane = vehicle.lane_index + (1 if target > vehicle.lane_index else -1)
+        return next_lane if 0 <= next_lane < len(self.kernel.lane_widths(vehicle.edge_id)) else None
+
+    def _choose_gap(self, vehicle: VehicleState, neighbours, offset: float, next_lane: int,
+                    lane_end: float) -> GapChoice | None:
+        """The gap of lane ``next_lane`` to align with (:func:`cosim.control.gaps.choose_gap`)."""
+        p = self.parameters
+        widths = self.kernel.lane_widths(vehicle.edge_id)
+        target_d = lane_centre_offset(widths, vehicle.lane_index, next_lane)
+        limit = min(p.longitudinal.desired_speed_m_s,
+                    p.speed_limit_factor * self.kernel.speed_limit_m_s(vehicle.vehicle_id))
+        duration = feasible_duration_s(p.lane_change_duration_s, target_d - offset,
+                                       max(vehicle.speed_m_s, MIN_PLANNING_SPEED_M_S), p.planner)
+        return choose_gap(perceive(neighbours, offset, self._accelerations), ego_length_m=vehicle.length_m,
+                          ego_speed_m_s=vehicle.speed_m_s, max_speed_m_s=limit, target_d_m=target_d,
+                          lane_width_m=widths[next_lane], lane_end_m=lane_end, change_duration_s=duration,
+                          parameters=p.gaps)
+
+    def _new_follower_braking(self, vehicle: VehicleState, obstacles: tuple[ObstacleState, ...],
+                              target_d: float, lane_width: float) -> float:
+        """Deceleration [m/s2] the nearest vehicle behind the ego in the lane centred at ``target_d`` [m]
+        must apply once the ego is in front of it (MOBIL's safety criterion, ``cosim.control.gaps``)."""
+        behind = [o for o in obstacles if abs(o.d - target_d) < 0.5 * lane_width and o.s <= 0.0]
+        if not behind:
+            return 0.0
+        follower = max(behind, key=lambda o: o.s)
+        gap = -follower.s - 0.5 * (vehicle.length_m + follower.length)
+        return follower_braking(follower.speed, gap, vehicle.speed_m_s, self.parameters.gaps.follower)
+
+    def _acceptable(self, vehicle: VehicleState, obstacles: tuple[ObstacleState, ...], ttc: float,
+                    target_d: float, lane_width: float) -> bool:
+        """Gap acceptance of a change plan with predicted minimum TTC ``ttc`` [s]: TTC >= T_safe +
+        ``accept_margin_s`` and the new follower need not brake harder than ``gaps.safe_braking_m_s2``."""
+        if ttc < self.t_safe_s + self.parameters.accept_margin_s:
+            return False
+        braking = self._new_follower_braking(vehicle, obstacles, target_d, lane_width)
+        return braking <= self.parameters.gaps.safe_braking_m_s2
+
+    def _try_start(self, vehicle, neighbours, offset: float, now: float, next_lane: int) -> tuple[bool, bool]:
+        """Gap acceptance for lane ``next_lane``; returns (replanned, fallback)."""
         reference = vehicle.lane_index
         widths = self.kernel.lane_widths(vehicle.edge_id)
-        step_towards = 1 if target > reference else -1
-        next_lane = reference + step_towards
-        if not 0 <= next_lane < len(widths):
-            self.state = "keep"
-            return False, False
         target_d = lane_centre_offset(widths, reference, next_lane)
-        ego = self._ego(vehicle, offset)
+        lane_ends = self.kernel.lane_ends(vehicle.vehicle_id)
+        lane_ending = reference < len(lane_ends) and math.isfinite(lane_ends[reference])
+        ego = self._ego(vehicle, offset, lane_ending=lane_ending)
         obstacles = perceive(neighbours, offset, self._accelerations)
         self._next_gap_try_s = now + self.parameters.gap_retry_interval_s
         try:
             duration = feasible_duration_s(self.parameters.lane_change_duration_s, target_d - offset, ego.speed,
                                            self.parameters.planner)
-            trajectory, ttc = self._plan_to(ego, obstacles, target_d, duration)
+            room = math.inf
+            if lane_ending:
+                duration = self._room_limited(duration, target_d - offset, ego.speed, lane_ends[reference])
+                room = lane_ends[reference] - LANE_END_CHANGE_MARGIN_M
+            trajectory, ttc = self._plan_to(ego, obstacles, target_d, duration, room_m=room,
+                                            inside_tolerance_m=self._inside_tolerance(vehicle))
         except PlanningError:
             self.state = "keep"
             return False, True
-        if ttc < self.t_safe_s + self.parameters.accept_margin_s:
+        if not self._acceptable(vehicle, obstacles, ttc, target_d, widths[next_lane]):
             self.state = "yield"
             return False, False
-        self._plan = ActivePlan(trajectory, now, reference, target_d, now, edge_id=vehicle.edge_id)
+        exit_by = vehicle.distance_m + lane_ends[reference] - LANE_END_CHANGE_MARGIN_M if lane_ending else math.inf
+        self._plan = ActivePlan(trajectory, now, reference, target_d, now, edge_id=vehicle.edge_id,
+                                exit_by_m=exit_by)
         self.state = "lane_change"
         return True, False
+
+    def _try_resume(self, vehicle, neighbours, offset: float, now: float, lane_ending: bool) -> tuple[bool, bool]:
+        """During an abort: resume the change towards the lane it gave up, from the current lateral state,
+        when that is acceptable again (at a lane end even at rest); returns (replanned, fallback)."""
+        plan, p = self._plan, self.parameters
+        assert plan is not None
+        if now + 1e-9 < self._next_gap_try_s or not (vehicle.speed_m_s >= MIN_PLANNING_SPEED_M_S or lane_ending):
+            return False, False
+        self._next_gap_try_s = now + p.gap_retry_interval_s
+        given_up = plan.given_up_d_m
+        if given_up is None:
+            return False, False
+        obstacles = perceive(neighbours, offset, self._accelerations)
+        ego = self._ego(vehicle, offset, self._lateral_state(vehicle, now), lane_ending=lane_ending)
+        widths = self.kernel.lane_widths(vehicle.edge_id)
+        try:
+            duration = self._bounded_duration(given_up - offset, ego)
+            room = math.inf
+            if lane_ending:
+                lane_end = self.kernel.lane_ends(vehicle.vehicle_id)[vehicle.lane_index]
+                duration = self._room_limited(duration, given_up - offset, ego.speed, lane_end)
+                room = lane_end - LANE_END_CHANGE_MARGIN_M
+            trajectory, ttc = self._plan_to(ego, obstacles, given_up, duration, room_m=room,
+                                            inside_tolerance_m=self._inside_tolerance(vehicle))
+        except PlanningError:
+            return False, True
+        lane_width = widths[min(plan.reference_lane_index, len(widths) - 1)]
+        if not self._acceptable(vehicle, obstacles, ttc, given_up, lane_width):
+            return False, False
+        exit_by = math.inf
+        if lane_ending:
+            exit_by = vehicle.distance_m + self.kernel.lane_ends(vehicle.vehicle_id)[vehicle.lane_index] \
+                - LANE_END_CHANGE_MARGIN_M
+        self._plan = ActivePlan(trajectory, now, plan.reference_lane_index, given_up, now,
+                                edge_id=plan.edge_id, shift_m=0.0, origin_d_m=plan.origin_d_m, exit_by_m=exit_by)
+        self.state = "lane_change"
+        return True, False
+
+    def _lateral_state(self, vehicle: VehicleState, now: float) -> tuple[float, float]:
+        """(lateral speed [m/s], lateral acceleration [m/s2]) the ego executes now: the plan's, scaled by the
+        clock rate below creep speed (the clock runs at v / v_creep there)."""
+        plan = self._plan
+        if plan is None:
+            return vehicle.lateral_speed_m_s, 0.0
+        rate = min(1.0, max(vehicle.speed_m_s, 0.0) / CREEP_SPEED_M_S)
+        speed, acceleration = plan.lateral_state_at(now)
+        return rate * speed, rate * rate * acceleration
+
+    def _room_limited(self, duration_s: float, lateral_distance_m: float, speed_m_s: float,
+                      lane_end_m: float) -> float:
+        """A change out of an ending lane ``lane_end_m`` [m] ahead at ``speed_m_s`` [m/s]: short enough that
+        the body is inside the target lane (at phase ``INSIDE_PHASE``) within ``ROOM_SHARE`` of the room
+        left to the exit point,
+        but never shorter than the lateral-acceleration bound allows (curvature yields first: near the end
+        of the lane a tighter curve beats standing still)."""
+        room = lane_end_m - LANE_END_CHANGE_MARGIN_M
+        by_room = ROOM_SHARE * max(room, 0.0) / (INSIDE_PHASE * max(speed_m_s, 1e-3))
+        by_acceleration = 1.1 * math.sqrt(5.7735 * abs(lateral_distance_m) / self.parameters.planner.max_lat_acc_m_s2)
+        return max(min(duration_s, by_room), by_acceleration)
+
+    def _bounded_duration(self, lateral_distance_m: float, ego: EgoState, *,
+                          nominal_s: float | None = None) -> float:
+        """Duration [s] of a manoeuvre over ``lateral_distance_m`` [m] from the ego's lateral state: the
+        nominal one (``nominal_s``, default ``lane_change_duration_s``; an abort uses the short
+        ``min_replan_duration_s``, so that the lateral speed it carries takes it little further), lengthened
+        for the lateral-acceleration and curvature bounds (:func:`feasible_duration_s`) and until the
+        closed-form quintic from the ego's lateral speed and acceleration to rest keeps the planner's
+        lateral jerk and acceleration bounds (:func:`quintic_peaks`), in steps of ``DURATION_STEP_S``."""
+        p = self.parameters
+        nominal = p.lane_change_duration_s if nominal_s is None else nominal_s
+        duration = feasible_duration_s(nominal, lateral_distance_m, ego.speed, p.planner)
+        for _ in range(MAX_DURATION_STEPS):
+            jerk, acceleration = quintic_peaks(lateral_distance_m, ego.lateral_speed, ego.lateral_acceleration,
+                                               duration)
+            if jerk <= p.planner.max_lat_jerk_m_s3 and acceleration <= p.planner.max_lat_acc_m_s2:
+                break
+            duration += DURATION_STEP_S
+        return duration
 
     def _recentre(self, vehicle, neighbours, offset: float, now: float) -> tuple[bool, bool]:
         """Plan back to the centre of the current lane when the ego is off it without a plan (a change that
@@ -352,23 +688,23 @@ class EgoController:
         return True, False
 
     def _maybe_replan(self, vehicle, neighbours, offset: float, now: float) -> tuple[bool, bool]:
-        """Replan a running manoeuvre when due or unsafe; returns (replanned, fallback)."""
+        """Replan a running change when due or unsafe, from the lateral state it executes; when the change
+        is unsafe and the ego's centre is still in the lane it left, an abort back to that lane's centre is
+        planned too and taken if its minimum TTC is larger. Returns (replanned, fallback)."""
         plan, p = self._plan, self.parameters
         assert plan is not None
         obstacles = perceive(neighbours, offset, self._accelerations)
         t_now = now - plan.start_time_s
         remaining = plan.remaining_s(now)
-        ego = self._ego(vehicle, offset)
-        current_ttc = predicted_min_ttc(plan.trajectory, obstacles, ego, start_s=t_now,
-                                        end_s=plan.trajectory.end_time + p.check_after_s, step_s=p.check_step_s,
-                                        d_shift_m=plan.shift_m, ego_accel_m_s2=self._ego_accel_m_s2,
-                                        min_gap_m=p.min_gap_m)
+        lane_ending = math.isfinite(plan.exit_by_m)
+        ego = self._ego(vehicle, offset, lane_ending=lane_ending)
+        current_ttc = self._plan_ttc(plan.trajectory, obstacles, ego, t_now, plan.shift_m, running=True)
         periodic = now - plan.last_replan_s >= p.replan_interval_s - 1e-9 and remaining >= p.min_replan_duration_s
         periodic = periodic or plan.shift_m != 0.0  # a plan carried onto a new edge is redone in its frame
         unsafe = current_ttc < self.t_safe_s
         if not (periodic or unsafe) or vehicle.speed_m_s < MIN_PLANNING_SPEED_M_S:
             return False, False
-        ego = self._ego(vehicle, offset, plan.lateral_state_at(now))
+        ego = self._ego(vehicle, offset, self._lateral_state(vehicle, now), lane_ending=lane_ending)
         destination = plan.target_d_m
 
         def duration_to(target_d: float) -> float:
@@ -377,18 +713,24 @@ class EgoController:
             fresh = feasible_duration_s(p.lane_change_duration_s, target_d - offset, ego.speed, p.planner)
             return min(max(remaining, p.min_replan_duration_s), max(fresh, p.min_replan_duration_s))
 
+        given_up = None
         try:
-            trajectory, ttc = self._plan_to(ego, obstacles, destination, duration_to(destination))
+            trajectory, ttc = self._plan_to(ego, obstacles, destination, duration_to(destination),
+                                            room_m=plan.exit_by_m - vehicle.distance_m,
+                                            inside_tolerance_m=self._inside_tolerance(vehicle), running=True)
             lane_width = self.kernel.lane_widths(vehicle.edge_id)[plan.reference_lane_index]
-            if ttc < self.t_safe_s and not plan.aborting and abs(offset - plan.origin_d_m) < 0.5 * lane_width:
-                back, back_ttc = self._plan_to(ego, obstacles, plan.origin_d_m, duration_to(plan.origin_d_m))
+            if ttc < self.t_safe_s and abs(offset - plan.origin_d_m) < 0.5 * lane_width:
+                back, back_ttc = self._plan_to(ego, obstacles, plan.origin_d_m,
+                                               self._bounded_duration(plan.origin_d_m - offset, ego,
+                                                                      nominal_s=p.min_replan_duration_s))
                 if back_ttc > ttc:
-                    trajectory, destination = back, plan.origin_d_m
+                    trajectory, destination, given_up = back, plan.origin_d_m, plan.target_d_m
         except PlanningError:
             plan.last_replan_s = now
             return False, True
         self._plan = ActivePlan(trajectory, now, plan.reference_lane_index, destination, now,
-                                edge_id=plan.edge_id, origin_d_m=plan.origin_d_m)
+                                edge_id=plan.edge_id, origin_d_m=plan.origin_d_m, given_up_d_m=given_up,
+                                exit_by_m=plan.exit_by_m)
         self.state = "abort" if self._plan.aborting else "lane_change"
         return True, False
 
@@ -411,6 +753,8 @@ class EgoController:
         plan.shift_m += shift
         plan.target_d_m = snap(plan.target_d_m + shift)
         plan.origin_d_m = snap(plan.origin_d_m + shift)
+        if plan.given_up_d_m is not None:
+            plan.given_up_d_m = snap(plan.given_up_d_m + shift)
         plan.reference_lane_index, plan.edge_id = reference, vehicle.edge_id
 
     def plan_preview(self, step_s: float = 0.25) -> tuple[list[float], list[float], float]:
