@@ -409,3 +409,37 @@ def test_accept_margin_alone_decides_the_start_behind_an_accelerating_leader(mar
     expected = next(i for i, (gap, closing) in enumerate(samples) if i >= 1 and
                     closing_min_ttc(gap, closing, easing, t_overlap, DURATION_S + 1.0) >= threshold - 1e-9)
     assert start_index(controller) == expected and expected > 3
+
+
+# --- the planner in the loop ---------------------------------------------------------------------------------
+
+def test_the_loop_planner_leaves_timing_to_the_gap_selection_unless_asked() -> None:
+    from cosim.control.controller import loop_planner_parameters
+    parameters = controller_parameters(20.0)
+    loop = loop_planner_parameters(parameters)
+    assert loop.start_delays_s == (0.0,) and loop.speed_changes_m_s == (0.0,)
+    assert loop.duration_scales == parameters.planner.duration_scales  # duration and shape still searched
+    own = loop_planner_parameters(controller_parameters(20.0, planner_chooses_timing=True))
+    assert own.start_delays_s == parameters.planner.start_delays_s
+
+
+def test_a_plan_the_searching_planner_calls_infeasible_is_never_started() -> None:
+    """A free road (every TTC check would pass), but the planner reports that every candidate collides: the
+    ego keeps its lane; the same planner with the flag honest starts the change at once."""
+    import dataclasses
+
+    from cosim.planning.ttc_double_quintic import TTCDoubleQuinticPlanner
+
+    class Pessimist(TTCDoubleQuinticPlanner):
+        def plan(self, request):  # type: ignore[no-untyped-def]
+            result = super().plan(request)
+            return dataclasses.replace(result, report=dataclasses.replace(result.report, feasible=False))
+
+    for planner, expect_start in ((Pessimist(), False), (TTCDoubleQuinticPlanner(), True)):
+        kernel = road()
+        add(kernel, "ego", 0, 100.0, 20.0)
+        kernel.step()
+        controller = EgoController(kernel, planner, controller_parameters(20.0), LaneMission("ego", 1))
+        drive(controller, kernel, 3.0)
+        started = any(row["planner_state"] == "lane_change" for row in controller.rows)
+        assert started == expect_start

@@ -393,7 +393,9 @@ def test_route_through_junctions_with_a_side_road(runs: Runs, planner: str) -> N
     assert summary["status"] == "ok", summary["error"]
     assert summary["collisions"] == 0 and summary["ego_teleports"] == 0, summary
     hours = JUNCTION_DURATION_S / 3600.0
-    assert summary["demanded"] == round(JUNCTION_DENSITY * 2 * hours) + round(JUNCTION_DENSITY * 1 * hours)
+    # the one-lane side road is inferred as an on-ramp (issue 18): the mainline's 2 lanes set the total and
+    # a share of it comes from the side road
+    assert summary["demanded"] == round(JUNCTION_DENSITY * 2 * hours)
     edges = list(dict.fromkeys(ego["edge_id"]))
     assert [e for e in edges if not e.startswith(":")] == ["m1", "m2", "m3", "m4", "m5"]  # via j1 .. j4
     joined = result.neighbour_steps[result.neighbour_steps["vehicle_id"].str.startswith("side_in")]

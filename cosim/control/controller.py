@@ -96,6 +96,10 @@ class ControllerParameters:
     respect_right_of_way_m: float = 50.0   # [m] SUMO's right of way and signals cap the ego's speed this close
                                            # to the end of its lane and on internal (junction) edges; 0 = never
     gaps: GapParameters = field(default_factory=GapParameters)  # gap selection and acceptance (MOBIL)
+    planner_chooses_timing: bool = False    # False: the gap selection decides when a change starts and the
+                                            # speed controller how fast the ego goes, so the planner's own
+                                            # start-delay and speed-change search is off in the loop (it
+                                            # still chooses duration and shape and refuses colliding plans)
 
     def __post_init__(self) -> None:
         for name in ("lane_change_duration_s", "replan_interval_s", "min_replan_duration_s", "check_step_s",
@@ -222,6 +226,15 @@ def predicted_min_ttc(trajectory: Trajectory, obstacles: tuple[ObstacleState, ..
     return smallest
 
 
+def loop_planner_parameters(parameters: ControllerParameters) -> PlannerParameters:
+    """The planner parameters the controller plans with: the scenario's, with the planner's start-delay and
+    speed-change search off unless ``planner_chooses_timing`` (the gap selection and the speed controller
+    decide those in the loop; the planner still searches duration and shape and excludes collisions)."""
+    if parameters.planner_chooses_timing:
+        return parameters.planner
+    return parameters.planner.replace(start_delays_s=(0.0,), speed_changes_m_s=(0.0,))
+
+
 class EgoController:
     """Controls one ego vehicle through a :class:`SimulationKernel` (see the module docstring).
 
@@ -234,7 +247,8 @@ class EgoController:
         self.kernel = kernel
         self.parameters = parameters
         self.mission = mission
-        self.planner = make_planner(planner, parameters.planner) if isinstance(planner, str) else planner
+        self.planner = make_planner(planner, loop_planner_parameters(parameters)) if isinstance(planner, str) \
+            else planner
         # out of an ending lane a plan must bring the body into the target lane before the end; when the
         # planner's own plan (it may stretch the duration) does not, the closed-form quintic is used
         self._fitting_planner = make_planner(FITTING_PLANNER, parameters.planner)
@@ -479,6 +493,11 @@ class EgoController:
         result = self.planner.plan(PlanRequest(ego, lane_change(target_d, duration), obstacles))
         self.plans_made += 1
         trajectory = result.trajectory
+        if self.planner.searches and not result.report.feasible:
+            # a searching planner found no collision-free candidate: not a plan to drive (a fixed-timing
+            # baseline's flag is information only; the TTC check below judges its plan)
+            self.last_plan_ttc_s = 0.0
+            return trajectory, 0.0
         if math.isfinite(room_m) and ego.speed * inside_time_s(trajectory, 0.0, target_d, inside_tolerance_m) \
                 > ROOM_SHARE * room_m:
             trajectory = self._fitting_planner.plan(PlanRequest(ego, lane_change(target_d, duration), obstacles)).trajectory
