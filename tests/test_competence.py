@@ -417,7 +417,7 @@ def test_the_loop_planner_leaves_timing_to_the_gap_selection_unless_asked() -> N
     from cosim.control.controller import loop_planner_parameters
     parameters = controller_parameters(20.0)
     loop = loop_planner_parameters(parameters)
-    assert loop.start_delays_s == (0.0,) and loop.speed_changes_m_s == (0.0,)
+    assert loop.start_delays_s == (0.0,) and loop.speed_changes_m_s == parameters.planner.speed_changes_m_s
     assert loop.duration_scales == parameters.planner.duration_scales  # duration and shape still searched
     own = loop_planner_parameters(controller_parameters(20.0, planner_chooses_timing=True))
     assert own.start_delays_s == parameters.planner.start_delays_s

@@ -96,10 +96,11 @@ class ControllerParameters:
     respect_right_of_way_m: float = 50.0   # [m] SUMO's right of way and signals cap the ego's speed this close
                                            # to the end of its lane and on internal (junction) edges; 0 = never
     gaps: GapParameters = field(default_factory=GapParameters)  # gap selection and acceptance (MOBIL)
-    planner_chooses_timing: bool = False    # False: the gap selection decides when a change starts and the
-                                            # speed controller how fast the ego goes, so the planner's own
-                                            # start-delay and speed-change search is off in the loop (it
-                                            # still chooses duration and shape and refuses colliding plans)
+    planner_chooses_timing: bool = False    # False: the gap selection decides when a change starts, so the
+                                            # planner's start-delay search is off in the loop (it still
+                                            # chooses duration, shape and a speed change that keeps the plan
+                                            # collision-free, and refuses colliding plans; the executed
+                                            # speed is the speed controller's, which also slows behind leaders)
 
     def __post_init__(self) -> None:
         for name in ("lane_change_duration_s", "replan_interval_s", "min_replan_duration_s", "check_step_s",
@@ -227,12 +228,14 @@ def predicted_min_ttc(trajectory: Trajectory, obstacles: tuple[ObstacleState, ..
 
 
 def loop_planner_parameters(parameters: ControllerParameters) -> PlannerParameters:
-    """The planner parameters the controller plans with: the scenario's, with the planner's start-delay and
-    speed-change search off unless ``planner_chooses_timing`` (the gap selection and the speed controller
-    decide those in the loop; the planner still searches duration and shape and excludes collisions)."""
+    """The planner parameters the controller plans with: the scenario's, with the planner's start-delay
+    search off unless ``planner_chooses_timing`` (the gap selection decides when in the loop). The speed
+    search stays on: a plan at constant speed would be judged as rear-ending every slower car ahead within
+    its window (measured: 184 of 208 plans "colliding" at 2000 veh/h/lane on the ramp), while the ego's
+    speed controller does slow down behind them."""
     if parameters.planner_chooses_timing:
         return parameters.planner
-    return parameters.planner.replace(start_delays_s=(0.0,), speed_changes_m_s=(0.0,))
+    return parameters.planner.replace(start_delays_s=(0.0,))
 
 
 class EgoController:

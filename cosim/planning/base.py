@@ -28,7 +28,8 @@ from cosim.errors import PlanningError
 from cosim.planning.manoeuvres import Manoeuvre
 from cosim.planning.obstacles import ObstacleState
 from cosim.planning.parameters import PlannerParameters
-from cosim.planning.search import Choice, CostTerms, TransitionSearch, TransitionSpec, evaluate, make_window
+from cosim.planning.search import (Choice, CostTerms, TransitionSearch, TransitionSpec, evaluate, make_window,
+                                   own_followers)
 from cosim.planning.speed_profiles import SpeedChange, profile_from_segments
 from cosim.planning.trajectory import PiecewisePolynomial, Trajectory, longitudinal_profile
 
@@ -172,6 +173,7 @@ class Planner(ABC):
         obstacles = nearest_obstacles(ego, request.obstacles, p.max_obstacles)
         search = TransitionSearch(p, self.transition, obstacles, ego.length, ego.width, request.max_speed,
                                   shape_is_bounded=self.bounded_shapes, bound_shape=self.bound_transition)
+        search.unavoidable = own_followers(obstacles, ego.s, ego.d, ego.width)
         desired = request.desired_speed if request.desired_speed is not None else ego.speed
         phases = request.manoeuvre.phases
         state: LateralState = ego.lateral_state
@@ -238,7 +240,8 @@ def plan_safety(trajectory: Trajectory, request: PlanRequest, parameters: Planne
     """(collision-free, minimum car-following TTC [s]) of a finished plan, with the search's definitions, from
     plan time 0 to its end plus ``tail_s``."""
     end = trajectory.end_time + parameters.tail_s
-    window = make_window(request.obstacles, 0.0, end, parameters.sample_dt_s)
+    window = make_window(request.obstacles, 0.0, end, parameters.sample_dt_s,
+                         own_followers(request.obstacles, request.ego.s, request.ego.d, request.ego.width))
     t = window.times
     row = (trajectory.s(t), trajectory.d(t), trajectory.s(t, 1), trajectory.d(t, 1))
     result = evaluate(window, parameters, request.ego.length, request.ego.width, *(np.atleast_2d(r) for r in row))

@@ -126,9 +126,19 @@ class Window:
     half_width: np.ndarray
     lengths: np.ndarray          # (m,) [m]
     widths: np.ndarray
+    avoidable: np.ndarray        # (m,) 1.0 where a contact excludes a plan; 0.0 for the ego's own follower
 
 
-def make_window(obstacles: tuple[ObstacleState, ...], start_s: float, span_s: float, dt: float) -> Window:
+def own_followers(obstacles: tuple[ObstacleState, ...], ego_s: float, ego_d: float, ego_width: float) -> np.ndarray:
+    """(m,) True for each obstacle behind the ego's centre whose body overlaps the ego's laterally at plan time
+    0: the follower in the ego's own lane. No lateral plan of the ego can keep it away (it is that driver's
+    to keep its distance; the controller's TTC check leaves it out too), so a predicted contact with it
+    does not exclude a plan; its TTC still counts in the safety term."""
+    return np.array([o.s < ego_s and abs(o.d - ego_d) < 0.5 * (ego_width + o.width) for o in obstacles], dtype=bool)
+
+
+def make_window(obstacles: tuple[ObstacleState, ...], start_s: float, span_s: float, dt: float,
+                unavoidable: np.ndarray | None = None) -> Window:
     count = int(math.ceil(span_s / dt - 1e-9)) + 1
     times = start_s + dt * np.arange(count)
     m = len(obstacles)
@@ -141,7 +151,8 @@ def make_window(obstacles: tuple[ObstacleState, ...], start_s: float, span_s: fl
     cos_h, sin_h = np.abs(np.cos(heading)), np.abs(np.sin(heading))
     half_length = 0.5 * (lengths[:, None] * cos_h + widths[:, None] * sin_h)
     half_width = 0.5 * (lengths[:, None] * sin_h + widths[:, None] * cos_h)
-    return Window(times, dt, os_, od, ovs, ovd, half_length, half_width, lengths, widths)
+    avoidable = np.ones(m) if unavoidable is None else 1.0 - np.asarray(unavoidable, dtype=float)
+    return Window(times, dt, os_, od, ovs, ovd, half_length, half_width, lengths, widths, avoidable)
 
 
 @dataclass(frozen=True)
@@ -173,7 +184,7 @@ def _longitudinal_terms(window: Window, parameters: PlannerParameters, ego_lengt
     half_diagonal = 0.5 * math.hypot(ego_length, ego_width)
     sweep = 0.5 * window.dt * np.abs(window.obstacle_vs[None] - vs[:, None])
     contact = np.abs(ds) < half_diagonal + window.half_length[None] + parameters.collision_margin_m + sweep
-    return ttc, shortfall ** 2 * weights, contact.astype(float)
+    return ttc, shortfall ** 2 * weights, contact * window.avoidable[None, :, None]
 
 
 def _lateral_terms(window: Window, parameters: PlannerParameters, ego_length: float, ego_width: float,
@@ -286,6 +297,7 @@ class TransitionSearch:
         self.parameters = parameters
         self.shape = shape
         self.bound_shape = bound_shape or shape
+        self.unavoidable: np.ndarray | None = None  # own_followers(...) of the request, set by the planner
         self.shape_is_bounded = shape_is_bounded
         self.obstacles = obstacles
         self.ego_length, self.ego_width = ego_length, ego_width
@@ -320,7 +332,8 @@ class TransitionSearch:
         delays, durations, changes = self.delays(spec), self.durations(spec), self.speed_changes(spec)
         if not changes:
             raise PlanningError("no speed change within the longitudinal bounds is reachable from the ego's state")
-        window = make_window(self.obstacles, spec.start_s, max(delays) + max(durations) + spec.tail_s, dt)
+        window = make_window(self.obstacles, spec.start_s, max(delays) + max(durations) + spec.tail_s, dt,
+                             self.unavoidable)
         n = window.times.size
         tau = window.times - spec.speed_start_s
         speed_s, speed_v = evaluate_changes(changes, tau)                    # (P, n)
@@ -409,7 +422,7 @@ class TransitionSearch:
         dt = p.sample_dt_s
         delays, durations = self.delays(spec), self.durations(spec)
         span = max(delays) + max(durations) + spec.tail_s
-        window = make_window(self.obstacles, spec.start_s, span, dt)
+        window = make_window(self.obstacles, spec.start_s, span, dt, self.unavoidable)
         shape = _Shape.of(pieces, window.times.size, dt, [int(round(delay / dt))])
         tau = window.times - spec.speed_start_s
         result = evaluate(window, p, self.ego_length, self.ego_width, change.evaluate(tau)[None], shape.delayed_d,
@@ -470,7 +483,7 @@ class _Comfort:
     def of(cls, pieces: list[Piece], parameters: PlannerParameters) -> "_Comfort":
         times = comfort_times(pieces)
         acc, jerk = comfort_values(pieces, times)
-        tolerance = 1e-9
+        tolerance = 1e-6  # [m/s2, m/s3] the convex step meets a bound to within this
         within = bool(np.all(acc <= parameters.max_lat_acc_m_s2 + tolerance)
                       and np.all(jerk <= parameters.max_lat_jerk_m_s3 + tolerance))
         return cls(times, acc, within)
@@ -511,4 +524,4 @@ class _Shape:
 
 
 __all__ = ["Choice", "CostTerms", "TransitionSearch", "TransitionSpec", "evaluate", "jerk_integral",
-           "make_window", "nominal_jerk", "time_weight"]
+           "make_window", "nominal_jerk", "own_followers", "time_weight"]

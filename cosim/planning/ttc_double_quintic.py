@@ -30,7 +30,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from cosim.planning.base import EgoState, LateralState, Piece, Planner, check_duration
+from cosim.planning.base import EgoState, LateralState, Piece, Planner, PlanRequest, PlanResult, check_duration
 from cosim.planning.convex_step import SHARED_CACHE, TRUST_RADIUS_UNBOUNDED, ConvexStepCache
 from cosim.planning.parameters import PlannerParameters
 from cosim.planning.polynomials import quintic_coefficients
@@ -40,9 +40,9 @@ from cosim.planning.trajectory import longitudinal_profile
 from cosim.planning.transition_problem import TransitionProblem
 
 MIN_TRUST_RADIUS = 1e-3  # [m]
-BOUND_SPEED_M_S = 100.0  # [m/s] speed at which a bounded shape is solved (the curvature bound never binds there)
+MIN_SHAPE_SPEED_M_S = 0.1  # [m/s] the curvature bound reads |d''| <= kappa_max max(v, 0.1)^2
 SHAPE_CACHE_SIZE = 512   # transition shapes remembered per planner (the closed loop asks for similar ones)
-BOUND_TOLERANCE = 1e-9   # [m/s2, m/s3] a shape meets a bound to within this
+BOUND_TOLERANCE = 1e-6   # [m/s2, m/s3] a shape meets a bound to within this (the convex step's feasibility tolerance)
 STEP_TOLERANCE = 1e-9    # [m] largest change of d(t_k) that counts as no step
 
 
@@ -119,7 +119,8 @@ class TTCDoubleQuinticPlanner(Planner):
                  cache: ConvexStepCache | None = None) -> None:
         super().__init__(parameters)
         self.cache = cache or SHARED_CACHE
-        self._shapes: dict[tuple[LateralState, float, float], list[Piece]] = {}
+        self._shapes: dict[tuple[LateralState, float, float, float], list[Piece]] = {}
+        self._shape_speed = MIN_SHAPE_SPEED_M_S
 
     @property
     def searches(self) -> bool:
@@ -129,13 +130,17 @@ class TTCDoubleQuinticPlanner(Planner):
         """The closed-form quintic (the double quintic's optimum when no penalty or bound is active) when it
         meets the lateral acceleration and jerk bounds; otherwise the least-jerk double quintic that meets
         them, found by the convex step over the junction state at each junction ratio (the free junction
-        lowers the peak jerk below the quintic's 60 D / T^3). Curvature, which depends on the speed plan, is
-        checked by the search. Returns the closed form if no junction state meets the bounds either."""
+        lowers the peak jerk below the quintic's 60 D / T^3, and its peak acceleration below 5.77 D / T^2).
+        The acceleration bound is min(a_max, kappa_max v^2) at the request's start speed v (curvature, at low
+        speed); the search checks every candidate again at its own speed plan. Returns the closed form if no
+        junction state meets the bounds either."""
         check_duration(duration, self.name)
         closed = [(duration, quintic_coefficients(start, (target_d, 0.0, 0.0), duration))]
-        key = (start, target_d, duration)
+        speed = round(self._shape_speed, 3)
+        key = (start, target_d, duration, speed)
         if key not in self._shapes:
-            bounded = closed if _within_bounds(closed, self.parameters) else self._bounded(start, target_d, duration)
+            bounded = closed if _within_bounds(closed, self.parameters, speed) else \
+                self._bounded(start, target_d, duration, speed)
             self._shapes[key] = bounded or closed
             if len(self._shapes) > SHAPE_CACHE_SIZE:
                 self._shapes.pop(next(iter(self._shapes)))
@@ -149,16 +154,21 @@ class TTCDoubleQuinticPlanner(Planner):
     def _closed_form(self, start: LateralState, target_d: float, duration: float) -> list[Piece]:
         return [(duration, quintic_coefficients(start, (target_d, 0.0, 0.0), duration))]
 
-    def _bounded(self, start: LateralState, target_d: float, duration: float) -> list[Piece] | None:
-        parameters = self.parameters.replace(lambda_ttc=0.0, max_curvature_1_m=1e3)
-        ego = EgoState(speed=BOUND_SPEED_M_S)
-        longitudinal = longitudinal_profile(0.0, BOUND_SPEED_M_S, horizon_s=duration + 1.0)
+    def plan(self, request: PlanRequest) -> PlanResult:
+        self._shape_speed = max(request.ego.speed, MIN_SHAPE_SPEED_M_S)  # the speed bounded shapes are made for
+        return super().plan(request)
+
+    def _bounded(self, start: LateralState, target_d: float, duration: float, speed: float) -> list[Piece] | None:
+        parameters = self.parameters.replace(lambda_ttc=0.0)
+        ego = EgoState(speed=speed)
+        longitudinal = longitudinal_profile(0.0, speed, horizon_s=duration + 1.0)
         best: tuple[float, list[Piece]] | None = None
         for ratio in parameters.junction_ratios:
             problem = TransitionProblem(parameters, ego, longitudinal, (), start, target_d, 0.0, duration, ratio)
             outcome = sequential_convex(problem, self.cache)
             pieces = problem.pieces(outcome.z)
-            if outcome.feasible and _within_bounds(pieces, self.parameters) and (best is None or outcome.cost < best[0]):
+            if outcome.feasible and _within_bounds(pieces, self.parameters, speed) and \
+                    (best is None or outcome.cost < best[0]):
                 best = (outcome.cost, pieces)
         return best[1] if best is not None else None
 
@@ -192,10 +202,12 @@ class TTCDoubleQuinticPlanner(Planner):
         return replace(best, qp_solves=solves)
 
 
-def _within_bounds(pieces: list[Piece], parameters: PlannerParameters) -> bool:
-    """Whether the shape meets a_max and j_max at the search's comfort points (and at every break)."""
+def _within_bounds(pieces: list[Piece], parameters: PlannerParameters, speed_m_s: float) -> bool:
+    """Whether the shape meets min(a_max, kappa_max v^2) at ``speed_m_s`` and j_max at the search's comfort
+    points (and at every break)."""
     acc, jerk = comfort_values(pieces)
-    return bool(np.all(acc <= parameters.max_lat_acc_m_s2 + BOUND_TOLERANCE)
+    limit = min(parameters.max_lat_acc_m_s2, parameters.max_curvature_1_m * speed_m_s ** 2)
+    return bool(np.all(acc <= limit + BOUND_TOLERANCE)
                 and np.all(jerk <= parameters.max_lat_jerk_m_s3 + BOUND_TOLERANCE))
 
 
