@@ -18,6 +18,9 @@ from typing import Any
 
 import pandas as pd
 
+import functools
+import hashlib
+
 from cosim.errors import InputError
 from cosim.experiment.store import EGO_STEPS_FILE, NEIGHBOUR_STEPS_FILE, SUMMARY_FILE, read_json
 from cosim.measures import outcome
@@ -25,6 +28,27 @@ from cosim.measures.summary import summarise
 from cosim.schema import EGO_RUNNER_COLUMNS, RUN_SUMMARY_COLUMNS
 
 RUN_FILE = "run.json"
+SUMMARY_CODE = ("measures/", "experiment/run_summary.py", "schema.py")  # what a run's summary depends on
+SUMMARY_CODE_FILE = "summary_code.txt"  # per run: the summary-code fingerprint its summary.json was made with
+
+
+@functools.lru_cache(maxsize=1)
+def summary_fingerprint() -> str:
+    """A hash of the code a run's summary is computed with (:data:`SUMMARY_CODE`, below ``cosim/``)."""
+    package = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha256()
+    for path in sorted(package.rglob("*.py")):
+        name = path.relative_to(package).as_posix()
+        if name.startswith(SUMMARY_CODE):
+            digest.update(name.encode())
+            digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def mark_summary_code(folder: str | Path, fingerprint: str | None = None) -> None:
+    """Record in a run folder which summary code its ``summary.json`` was made with (written by the run
+    itself, before its summary, so a finished run always carries it)."""
+    (Path(folder) / SUMMARY_CODE_FILE).write_text((fingerprint or summary_fingerprint()) + "\n", encoding="utf-8")
 FREE_SPEED_COLUMN = EGO_RUNNER_COLUMNS[0]  # the speed the ego wanted [m/s]
 
 
@@ -127,4 +151,5 @@ def recompute(run_dir: str | Path) -> tuple[dict[str, Any], dict[str, tuple[Any,
     return fresh, differences
 
 
-__all__ = ["FREE_SPEED_COLUMN", "RUN_FILE", "RunEvents", "read_run", "recompute", "summarise_run"]
+__all__ = ["FREE_SPEED_COLUMN", "RUN_FILE", "RunEvents", "SUMMARY_CODE_FILE", "mark_summary_code", "read_run",
+           "recompute", "summarise_run", "summary_fingerprint"]

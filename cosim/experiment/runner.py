@@ -35,7 +35,7 @@ from cosim.control import EgoController
 from cosim.errors import InputError, SimulationError
 from cosim.experiment.gui_view import GuiView
 from cosim.experiment.observer import SumoDrivenEgo, neighbour_rows
-from cosim.experiment.run_summary import FREE_SPEED_COLUMN, RUN_FILE, RunEvents, summarise_run
+from cosim.experiment.run_summary import FREE_SPEED_COLUMN, RUN_FILE, RunEvents, mark_summary_code, summarise_run
 from cosim.experiment.scenario import EGO_ID, Scenario, load_scenario
 from cosim.experiment.sumo_options import fcd_options, parse_sumo_args, ssm_options, sumo_arg_options
 from cosim.experiment.store import (EGO_STEPS_FILE, NEIGHBOUR_STEPS_FILE, SUMMARY_FILE, read_json, write_json,
@@ -362,6 +362,7 @@ def run(spec: RunSpec, out_dir: str | Path) -> RunResult:
     write_parquet(folder / EGO_STEPS_FILE, ego)
     write_parquet(folder / NEIGHBOUR_STEPS_FILE, neighbours)
     write_json(folder / RUN_FILE, events.to_json())
+    mark_summary_code(folder)
     write_json(folder / SUMMARY_FILE, summary)
     return RunResult(summary, ego, neighbours, folder)
 

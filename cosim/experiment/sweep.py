@@ -64,7 +64,7 @@ from cosim.config import load_dataclass, read_toml
 from cosim.errors import CosimError, InputError
 from cosim.experiment.executors import STOP_SIGNALS, Executor, Outcome, RunTask, make_executor
 from cosim.experiment.progress import EtaModel
-from cosim.experiment.run_summary import recompute
+from cosim.experiment.run_summary import SUMMARY_CODE_FILE, mark_summary_code, recompute, summary_fingerprint
 from cosim.data import bundled_experiment
 from cosim.experiment.runner import SUMO_PLANNER, RunSpec, planner_names
 from cosim.experiment.scenario import load_scenario, named_network_file, read_scenario_file, scenario_path
@@ -165,14 +165,10 @@ def _version(package: str) -> str:
 
 # Code that only reads stored logs (measures, summaries, reports, the sweep's own bookkeeping): a change to
 # it does not change what SUMO and the controller did, so it is not part of a run's key; finished runs are
-# brought up to date by re-summarising their stored logs (``resummarise``).
+# brought up to date by re-summarising their stored logs (``resummarise``; run_summary.summary_fingerprint).
 NOT_SIMULATION_CODE = ("measures/", "experiment/run_summary.py", "experiment/sweep.py", "experiment/executors.py",
                        "experiment/progress.py", "experiment/animate.py", "experiment/authoring.py",
                        "experiment/sweep_options.py", "experiment/store.py", "cli.py")
-SUMMARY_CODE = ("measures/", "experiment/run_summary.py", "schema.py")  # what a run's summary depends on
-SUMMARY_CODE_FILE = "summary_code.txt"  # per run: the summary-code fingerprint its summary.json was made with
-
-
 def _fingerprint(select: Callable[[str], bool], *, extra: tuple[Path, ...] = ()) -> str:
     package = Path(__file__).resolve().parents[1]
     files = sorted(p for p in package.rglob("*.py") if select(p.relative_to(package).as_posix())) + list(extra)
@@ -190,12 +186,6 @@ def code_fingerprint() -> str:
     files except :data:`NOT_SIMULATION_CODE`, and the vehicle types. The package version alone does not
     change while the code is developed, and a resumed sweep must never mix runs of two controllers."""
     return _fingerprint(lambda name: not name.startswith(NOT_SIMULATION_CODE), extra=(VTYPES_FILE,))
-
-
-@functools.lru_cache(maxsize=1)
-def summary_fingerprint() -> str:
-    """A hash of the code a run's summary is computed with (:data:`SUMMARY_CODE`)."""
-    return _fingerprint(lambda name: name.startswith(SUMMARY_CODE))
 
 
 def run_key(spec: RunSpec, inputs: ScenarioInputs) -> str:
@@ -312,24 +302,21 @@ def _finished(folder: Path) -> dict[str, Any] | None:
     return summary if isinstance(summary, dict) and summary.get("status") == "ok" else None
 
 
-def _mark_summary_code(folder: Path) -> None:
-    (folder / SUMMARY_CODE_FILE).write_text(summary_fingerprint() + "\n", encoding="utf-8")
-
-
 def refresh_summary(folder: Path, summary: dict[str, Any], *, force: bool = False) -> dict[str, Any]:
     """A finished run's summary, recomputed from its stored logs (no SUMO) when it was made by other summary
     code than this one (:func:`summary_fingerprint`), or always with ``force``; the new ``summary.json``
     is written atomically. A folder whose logs cannot be read keeps its summary."""
-    marker = folder / SUMMARY_CODE_FILE
-    current = marker.is_file() and marker.read_text(encoding="utf-8").strip() == summary_fingerprint()
+    marker, code = folder / SUMMARY_CODE_FILE, summary_fingerprint()
+    current = marker.is_file() and marker.read_text(encoding="utf-8").strip() == code
     if current and not force:
         return summary
     try:
         fresh, _ = recompute(folder)
     except (InputError, OSError, ValueError):
         return summary
-    write_json(folder / SUMMARY_FILE, fresh)
-    _mark_summary_code(folder)
+    if not _same_summary(fresh, summary):  # a summary that did not change is left as it was
+        write_json(folder / SUMMARY_FILE, fresh)
+    mark_summary_code(folder, code)
     return fresh
 
 
@@ -514,8 +501,6 @@ def sweep(experiment: Experiment, out_dir: str | Path, *, workers: int = 1, sche
                                                 start=1):
                     rows[outcome.row["key"]] = outcome.row
                     failures += outcome.row.get("status") != "ok"
-                    if outcome.row.get("status") == "ok":  # summarised just now, by this code
-                        _mark_summary_code(out / RUNS_FOLDER / outcome.row["key"])
                     elapsed = time.perf_counter() - clock
                     labels = pending.pop(outcome.row["key"], outcome.row)
                     eta_model.add(labels, float(outcome.row.get("wall_s") or 0.0))
