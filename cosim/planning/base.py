@@ -172,8 +172,8 @@ class Planner(ABC):
         ego, p = request.ego, self.parameters
         obstacles = nearest_obstacles(ego, request.obstacles, p.max_obstacles)
         search = TransitionSearch(p, self.transition, obstacles, ego.length, ego.width, request.max_speed,
-                                  shape_is_bounded=self.bounded_shapes, bound_shape=self.bound_transition)
-        search.unavoidable = own_followers(obstacles, ego.s, ego.d, ego.width)
+                                  shape_is_bounded=self.bounded_shapes, bound_shape=self.bound_transition,
+                                  unavoidable=own_followers(obstacles, ego.s, ego.d, ego.width))
         desired = request.desired_speed if request.desired_speed is not None else ego.speed
         phases = request.manoeuvre.phases
         state: LateralState = ego.lateral_state

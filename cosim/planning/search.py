@@ -290,14 +290,16 @@ class TransitionSearch:
 
     def __init__(self, parameters: PlannerParameters, shape: ShapeFunction, obstacles: tuple[ObstacleState, ...],
                  ego_length: float, ego_width: float, max_speed: float, *, shape_is_bounded: bool = False,
-                 bound_shape: ShapeFunction | None = None) -> None:
+                 bound_shape: ShapeFunction | None = None, unavoidable: np.ndarray | None = None) -> None:
         """``shape_is_bounded``: a two-piece shape is a bounded double quintic (reported as status "bounded").
         ``bound_shape``: a cheaper shape whose jerk integral is a lower bound of ``shape``'s for every duration
-        (the closed-form quintic, the minimum-jerk motion), used to order and prune candidates."""
+        (the closed-form quintic, the minimum-jerk motion), used to order and prune candidates.
+        ``unavoidable``: (m,) obstacles whose predicted contact does not exclude a plan (:func:`own_followers`)."""
         self.parameters = parameters
         self.shape = shape
         self.bound_shape = bound_shape or shape
-        self.unavoidable: np.ndarray | None = None  # own_followers(...) of the request, set by the planner
+        self.unavoidable = unavoidable
+        self._windows: dict[TransitionSpec, Window] = {}  # the window of each transition searched
         self.shape_is_bounded = shape_is_bounded
         self.obstacles = obstacles
         self.ego_length, self.ego_width = ego_length, ego_width
@@ -332,8 +334,7 @@ class TransitionSearch:
         delays, durations, changes = self.delays(spec), self.durations(spec), self.speed_changes(spec)
         if not changes:
             raise PlanningError("no speed change within the longitudinal bounds is reachable from the ego's state")
-        window = make_window(self.obstacles, spec.start_s, max(delays) + max(durations) + spec.tail_s, dt,
-                             self.unavoidable)
+        window = self.window(spec)
         n = window.times.size
         tau = window.times - spec.speed_start_s
         speed_s, speed_v = evaluate_changes(changes, tau)                    # (P, n)
@@ -414,15 +415,22 @@ class TransitionSearch:
                       float(exact.min_ttc[0]), evaluated, status=status, cost_history=[terms.total],
                       junction_ratio=chosen[0][0] / durations[ti] if two else math.nan)
 
+    def window(self, spec: TransitionSpec) -> Window:
+        """The evaluation grid of a transition (from its start to the longest delay and duration plus the
+        tail) with the obstacles predicted on it; made once per transition."""
+        if spec not in self._windows:
+            span = max(self.delays(spec)) + max(self.durations(spec)) + spec.tail_s
+            self._windows[spec] = make_window(self.obstacles, spec.start_s, span, self.parameters.sample_dt_s,
+                                              self.unavoidable)
+        return self._windows[spec]
+
     def evaluate_pieces(self, spec: TransitionSpec, delay: float, duration: float, pieces: list[Piece],
                         change: SpeedChange, reference: Choice) -> tuple[CostTerms, bool, float]:
         """Exact cost terms, collision-freedom and min TTC of one given lateral (e.g. an SCP refinement) on the
         same window as :meth:`choose` used (the time and longitudinal terms are those of ``reference``)."""
         p = self.parameters
         dt = p.sample_dt_s
-        delays, durations = self.delays(spec), self.durations(spec)
-        span = max(delays) + max(durations) + spec.tail_s
-        window = make_window(self.obstacles, spec.start_s, span, dt, self.unavoidable)
+        window = self.window(spec)
         shape = _Shape.of(pieces, window.times.size, dt, [int(round(delay / dt))])
         tau = window.times - spec.speed_start_s
         result = evaluate(window, p, self.ego_length, self.ego_width, change.evaluate(tau)[None], shape.delayed_d,
