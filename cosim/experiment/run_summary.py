@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import pandas as pd
 
@@ -35,13 +35,19 @@ SUMMARY_CODE_FILE = "summary_code.txt"  # per run: the summary-code fingerprint 
 @functools.lru_cache(maxsize=1)
 def summary_fingerprint() -> str:
     """A hash of the code a run's summary is computed with (:data:`SUMMARY_CODE`, below ``cosim/``)."""
+    return code_digest(lambda name: name.startswith(SUMMARY_CODE))
+
+
+def code_digest(select: Callable[[str], bool], *, extra: tuple[Path, ...] = ()) -> str:
+    """A hash (16 hex digits) of the ``cosim`` package's Python files whose path below ``cosim/`` passes
+    ``select``, names and contents, and of the ``extra`` files."""
     package = Path(__file__).resolve().parents[1]
+    files = sorted(p for p in package.rglob("*.py") if select(p.relative_to(package).as_posix())) + list(extra)
     digest = hashlib.sha256()
-    for path in sorted(package.rglob("*.py")):
-        name = path.relative_to(package).as_posix()
-        if name.startswith(SUMMARY_CODE):
-            digest.update(name.encode())
-            digest.update(path.read_bytes())
+    for path in files:
+        digest.update(str(path.relative_to(package.parent) if path.is_relative_to(package.parent) else path.name)
+                      .encode())
+        digest.update(path.read_bytes())
     return digest.hexdigest()[:16]
 
 
@@ -151,5 +157,5 @@ def recompute(run_dir: str | Path) -> tuple[dict[str, Any], dict[str, tuple[Any,
     return fresh, differences
 
 
-__all__ = ["FREE_SPEED_COLUMN", "RUN_FILE", "RunEvents", "SUMMARY_CODE_FILE", "mark_summary_code", "read_run",
-           "recompute", "summarise_run", "summary_fingerprint"]
+__all__ = ["FREE_SPEED_COLUMN", "RUN_FILE", "RunEvents", "SUMMARY_CODE_FILE", "code_digest", "mark_summary_code",
+           "read_run", "recompute", "summarise_run", "summary_fingerprint"]

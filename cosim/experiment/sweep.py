@@ -64,7 +64,8 @@ from cosim.config import load_dataclass, read_toml
 from cosim.errors import CosimError, InputError
 from cosim.experiment.executors import STOP_SIGNALS, Executor, Outcome, RunTask, make_executor
 from cosim.experiment.progress import EtaModel
-from cosim.experiment.run_summary import SUMMARY_CODE_FILE, mark_summary_code, recompute, summary_fingerprint
+from cosim.experiment.run_summary import (SUMMARY_CODE_FILE, code_digest, mark_summary_code, recompute,
+                                         summary_fingerprint)
 from cosim.data import bundled_experiment
 from cosim.experiment.runner import SUMO_PLANNER, RunSpec, planner_names
 from cosim.experiment.scenario import load_scenario, named_network_file, read_scenario_file, scenario_path
@@ -169,23 +170,12 @@ def _version(package: str) -> str:
 NOT_SIMULATION_CODE = ("measures/", "experiment/run_summary.py", "experiment/sweep.py", "experiment/executors.py",
                        "experiment/progress.py", "experiment/animate.py", "experiment/authoring.py",
                        "experiment/sweep_options.py", "experiment/store.py", "cli.py")
-def _fingerprint(select: Callable[[str], bool], *, extra: tuple[Path, ...] = ()) -> str:
-    package = Path(__file__).resolve().parents[1]
-    files = sorted(p for p in package.rglob("*.py") if select(p.relative_to(package).as_posix())) + list(extra)
-    digest = hashlib.sha256()
-    for path in files:
-        digest.update(str(path.relative_to(package.parent) if path.is_relative_to(package.parent) else path.name)
-                      .encode())
-        digest.update(path.read_bytes())
-    return digest.hexdigest()[:16]
-
-
 @functools.lru_cache(maxsize=1)
 def code_fingerprint() -> str:
     """A hash of the code and data that determine what a run simulates: the ``cosim`` package's Python
     files except :data:`NOT_SIMULATION_CODE`, and the vehicle types. The package version alone does not
     change while the code is developed, and a resumed sweep must never mix runs of two controllers."""
-    return _fingerprint(lambda name: not name.startswith(NOT_SIMULATION_CODE), extra=(VTYPES_FILE,))
+    return code_digest(lambda name: not name.startswith(NOT_SIMULATION_CODE), extra=(VTYPES_FILE,))
 
 
 def run_key(spec: RunSpec, inputs: ScenarioInputs) -> str:
