@@ -6,8 +6,8 @@ Frames:
 * global: SUMO network coordinates ``x_m``, ``y_m`` [m]; ``heading_rad`` is the mathematical angle
   (0 = east, counter-clockwise), not SUMO's navigation degrees.
 * ego lane frame: ``rel_s_m`` is the signed longitudinal distance of a neighbour's centre ahead of the
-  ego's centre along the ego's lane, ``rel_d_m`` the signed lateral offset of its centre from the ego's
-  centre (left positive: towards higher lane indices, i.e. right in left-hand networks), ``rel_vs_m_s`` and ``rel_vd_m_s`` the neighbour's velocity components in that
+  ego's centre along the ego's lane, ``rel_d_m`` the signed lateral offset of its front-bumper centre from
+  the ego's (SUMO's lateral positions, whose difference SUMO's sublane collision check uses; left positive: towards higher lane indices, i.e. right in left-hand networks), ``rel_vs_m_s`` and ``rel_vd_m_s`` the neighbour's velocity components in that
   frame (absolute, not relative to the ego).
 """
 

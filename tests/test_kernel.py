@@ -424,3 +424,41 @@ def test_sumo_lateral_tracking_needs_the_sublane_model(straight_road: dict[str, 
             kernel.track("ego", 5.0, 0.5, 0)
     finally:
         kernel.close()
+
+
+@pytest.mark.sumo
+def test_sumo_lateral_offsets_are_those_of_sumos_collision_check(straight_road: dict[str, Path]) -> None:
+    """A creeping lane change turns the ego's body; ``rel_d_m`` stays the difference of SUMO's lateral
+    positions (front bumpers, the frame SUMO's sublane collision check and the ego's ``d`` use), not of the
+    turned body centres, which differ by (L/2) sin(angle) (0.5 m at 11.5 degrees; found in a run where the
+    ego creeping at 1 m/s saw a car alongside 0.5 m further away than SUMO did, and SUMO reported a side
+    collision)."""
+    kernel = start_sumo(straight_road)
+    try:
+        kernel.add_vehicle("ego", ["a", "b"], type_id="car", depart_lane_index=0, depart_pos_m=200.0,
+                           depart_speed_m_s=1.0)
+        kernel.add_vehicle("beside", ["a", "b"], type_id="car", depart_lane_index=1, depart_pos_m=197.0,
+                           depart_speed_m_s=1.0)
+        kernel.step()
+        kernel.take_over("ego")
+        kernel.take_over("beside")
+        offsets = []
+        for _ in range(12):   # 0.06 m sideways per 0.1 m forward: the body turns by up to atan(0.6)
+            for vehicle_id in ("ego", "beside"):
+                state = kernel.ego_state(vehicle_id)
+                d = kernel.offset_from_lane(vehicle_id, 0) + (0.06 if vehicle_id == "ego" else 0.0)
+                kernel.track(vehicle_id, state.distance_m + 0.1, d, 0)
+            kernel.step()
+            ego, beside = kernel.ego_state("ego"), kernel.ego_state("beside")
+            (found,) = [n for n in kernel.neighbours("ego", 50.0) if n.vehicle_id == "beside"]
+            sumo_offset = (3.2 + beside.lateral_offset_m) - ego.lateral_offset_m  # SUMO's lateral positions
+            offsets.append((found.rel_d_m, sumo_offset, abs(ego.heading_rad)))
+        turned = [row for row in offsets if row[2] > math.radians(5.0)]
+        assert turned, "the ego's body never turned: the test does not test the frame"
+        for rel_d, sumo_offset, heading in offsets:
+            assert rel_d == pytest.approx(sumo_offset, abs=1e-6)
+        # ... where the turned body centres are visibly apart from it
+        centre_offset = (beside.y_m - ego.y_m)
+        assert abs(centre_offset - offsets[-1][1]) > 0.5 * 5.0 * math.sin(turned[-1][2]) - 0.05
+    finally:
+        kernel.close()

@@ -3,8 +3,9 @@
 Frame (``cosim.planning.trajectory``): ``s`` [m] along the reference lane, measured from the ego's centre
 at plan time (the ego is at ``s = 0``); ``d`` [m] lateral offset from the centre line of the reference lane
 (the lane the current manoeuvre started in), left positive. The kernel gives each neighbour relative to
-the ego's centre in the ego's lane frame (``rel_s_m``, ``rel_d_m``), so an obstacle's ``d`` is the ego's
-offset from the reference lane plus ``rel_d_m``. On a straight road this is exact; on a curved road it is
+the ego's centre in the ego's lane frame (``rel_s_m``; ``rel_d_m`` between front-bumper centres, i.e.
+SUMO's lateral positions, the frame of the ego's own offset), so an obstacle's ``d`` is the ego's offset from
+the reference lane plus ``rel_d_m``. On a straight road this is exact; on a curved road it is
 the first-order (small-angle) approximation, good for the few hundred metres a plan spans.
 """
 

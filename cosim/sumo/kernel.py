@@ -23,8 +23,10 @@ gives (ego offsets, neighbours' ``rel_d_m``/``rel_vd_m_s``) uses that one sign.
   positive) [m/s]; ``accel_m_s2`` the longitudinal acceleration of the last step [m/s2].
 * ego lane frame of a :class:`NeighbourState` (see ``cosim.schema``): ``rel_s_m`` is the signed distance
   of the neighbour's centre ahead of the ego's centre along the ego's lane (continued along its route),
-  ``rel_d_m`` the offset of the neighbour's centre from the ego's centre (left positive), ``rel_vs_m_s``
-  and ``rel_vd_m_s`` the neighbour's (absolute) velocity components in that frame.
+  ``rel_d_m`` the lateral offset of the neighbour's front-bumper centre from the ego's (left positive):
+  the difference of SUMO's lateral positions, the frame of the ego's ``d`` and of SUMO's sublane collision
+  check (upright boxes at the lateral positions; a turned body's centre is (L/2) sin(angle) to the side of
+  its front), ``rel_vs_m_s`` and ``rel_vd_m_s`` the neighbour's (absolute) velocity components in that frame.
 """
 
 from __future__ import annotations

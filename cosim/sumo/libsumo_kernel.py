@@ -470,8 +470,14 @@ class LibsumoKernel:
         if not others:
             return ()
         path = self._ego_path(ego, radius_m + CONTEXT_MARGIN_M)
-        ego_s, ego_d, _ = path.project_many([ego.x_m], [ego.y_m])
-        s, d, tangent = path.project_many([o.x_m for o in others], [o.y_m for o in others])
+        ego_s, _, _ = path.project_many([ego.x_m], [ego.y_m])
+        s, _, tangent = path.project_many([o.x_m for o in others], [o.y_m for o in others])
+        # lateral offsets between front-bumper centres: SUMO's lateral positions, the frame of the ego's own
+        # ``d`` (offset_from_lane) and of SUMO's sublane collision check (its upright boxes at those
+        # positions); a turned body's centre lies (L/2) sin(angle) to the side of its front
+        ego_front, fronts = ego.front_xy, [o.front_xy for o in others]
+        _, ego_d, _ = path.project_many([ego_front[0]], [ego_front[1]])
+        _, d, _ = path.project_many([f[0] for f in fronts], [f[1] for f in fronts])
         result = []
         side = self._lateral_sign  # geometric left -> towards higher lane index (the controller's d)
         for i, other in enumerate(others):
