@@ -443,3 +443,45 @@ def test_a_plan_the_searching_planner_calls_infeasible_is_never_started() -> Non
         drive(controller, kernel, 3.0)
         started = any(row["planner_state"] == "lane_change" for row in controller.rows)
         assert started == expect_start
+
+
+# --- overtaking: a car that cut in between the ego and the slow leader -------------------------------------
+
+def test_overtaking_starts_behind_a_car_that_cut_in_between_the_ego_and_the_slow_leader() -> None:
+    """Measured (highway 1600 veh/h/lane, seed 10): a car inserted between the ego and the 18 m/s leader
+    held the ego at 18-19 m/s, 30 m behind it, for the whole run, while the leader stayed 90-146 m ahead,
+    beyond the 60 m trigger: no overtaking, in `keep` from start to end. The trigger is the bumper gap to
+    the leader's queue (any car in the ego's lane between the two). Here: leader 120 m ahead, a car 45 m
+    ahead, both at 18 m/s; the ego (desired 25 m/s) must change left while the leader is still > 60 m ahead,
+    pass both, return, and accomplish the mission; without the car between it must wait until the leader
+    itself is within 60 m."""
+    from cosim.control import OvertakeMission
+
+    def run(with_car_between: bool) -> tuple[EgoController, float]:
+        kernel = road()
+        add(kernel, "ego", 0, 10.0, 18.0)
+        add(kernel, "leader", 0, 130.0, 18.0)
+        if with_car_between:
+            add(kernel, "between", 0, 55.0, 18.0)
+        kernel.step()
+        mission = OvertakeMission("ego", leader_id="leader", trigger_gap_m=60.0, return_gap_m=15.0)
+        controller = EgoController(kernel, "quintic", controller_parameters(25.0), mission)
+
+        def hold_speeds(k: FakeKernel, _t: float) -> None:
+            for vehicle_id in ("leader", "between"):
+                if vehicle_id in k.vehicle_ids():
+                    k.set_ego_speed(vehicle_id, 18.0)
+
+        drive(controller, kernel, 60.0, hold_speeds)
+        row = controller.rows[start_index(controller)]
+        elapsed = float(row["time_s"]) - float(controller.rows[0]["time_s"])
+        leader_gap = 130.0 + 18.0 * elapsed - LENGTH_M - float(row["lane_pos_m"])  # bumper gap [m] at the start
+        return controller, leader_gap
+
+    with_car, leader_gap_with_car = run(True)
+    without, leader_gap_without = run(False)
+    assert with_car.mission_success and without.mission_success
+    # the queue triggers at once (the car between is 40 m ahead, the leader 115 m); the leader alone only
+    # once it is within the trigger gap
+    assert leader_gap_with_car > 100.0
+    assert 55.0 < leader_gap_without <= 60.0

@@ -138,7 +138,9 @@ class OvertakeMission(Mission):
     """Overtake vehicle ``leader_id`` on the lane to the left and come back.
 
     The *original lane* is the lane in which the ego first sees the leader ahead of it. Phases: *approach*
-    until the leader is within ``trigger_gap_m`` [m] (bumper gap) ahead; *pass* in the lane to the left of
+    until the leader, or a vehicle between the ego and the leader in the ego's lane (one that cut in: the
+    ego is then held up by the leader's queue), is within ``trigger_gap_m`` [m] (bumper gap) ahead; *pass*
+    in the lane to the left of
     the original lane until the leader's front is ``return_gap_m`` [m] behind the ego's rear; then
     *return* to the original lane. Accomplished when settled back in the original lane with the leader
     behind, whoever chose the lanes (the ``sumo`` baseline may start its own overtaking earlier).
@@ -166,6 +168,12 @@ class OvertakeMission(Mission):
                 self.original_lane = vehicle.lane_index
         elif not self.passed and -leader.rel_s_m - half_lengths >= self.return_gap_m:
             self.passed = True
+        if leader.lane_index == vehicle.lane_index and leader.edge_id == vehicle.edge_id:
+            # the queue the leader heads: vehicles in the ego's lane between the ego and the leader
+            queue = (n.rel_s_m - 0.5 * (vehicle.length_m + n.length_m) for n in neighbours
+                     if n.lane_index == vehicle.lane_index and n.edge_id == vehicle.edge_id
+                     and 0.0 < n.rel_s_m < leader.rel_s_m)
+            gap = min(gap, min(queue, default=math.inf))
         self._close = gap <= self.trigger_gap_m
 
     def _target_lane(self, vehicle, neighbours, lane_ends):
