@@ -485,3 +485,25 @@ def test_overtaking_starts_behind_a_car_that_cut_in_between_the_ego_and_the_slow
     # once it is within the trigger gap
     assert leader_gap_with_car > 100.0
     assert 55.0 < leader_gap_without <= 60.0
+
+
+def test_a_residual_offset_is_settled_within_the_jerk_bound_and_then_held_at_exactly_zero() -> None:
+    """Measured (ramp 2000 veh/h/lane, seed 6): a change that ended on a junction's internal lane left the
+    ego 0.0124 m off its lane centre, removed in one step on the next edge: a third difference of 12 m/s3
+    against the 6 m/s3 bound. Without a plan the ego now moves at most j_max dt^3 / 3 = 0.002 m per step
+    towards the centre and then commands exactly 0.0 (SUMO's drivers cooperate only with an exact 0)."""
+    kernel = road()
+    add(kernel, "ego", 0, 10.0, 20.0)
+    kernel.step()
+    controller = EgoController(kernel, "quintic", controller_parameters(20.0), LaneMission("ego", target_lane_index=0))
+    controller.command()
+    kernel.shift_ego_laterally("ego", -0.0124)   # instead of the step's command
+    kernel.step()
+    drive(controller, kernel, 2.0)
+    offsets = np.array([float(row["lateral_offset_m"]) for row in controller.rows])[1:]  # from the residual on
+    assert offsets[0] == pytest.approx(-0.0124)
+    step = 6.0 * DT_S ** 3 / 3.0
+    assert np.max(np.abs(np.diff(offsets))) <= step + 1e-12
+    assert np.max(np.abs(np.diff(offsets, 3))) / DT_S ** 3 <= 6.0 / 3.0 + 1e-9
+    settled = math.ceil(0.0124 / step)     # steps to remove it
+    assert np.all(offsets[settled:] == 0.0) and np.all(offsets[:settled] < 0.0)

@@ -374,7 +374,7 @@ class EgoController:
             self._asking = waiting_for is not None
 
         plan_d = self._plan.d_at(now) if self._plan else 0.0
-        d_next = self._plan.d_at(now + dt) if self._plan else 0.0
+        d_next = self._plan.d_at(now + dt) if self._plan else self._settle(offset, dt)
         if p.respect_right_of_way_m > 0.0:
             near_junction = not on_road or kernel.distance_to_lane_end_m(ego_id) <= p.respect_right_of_way_m
             if near_junction != self._respecting:
@@ -386,6 +386,17 @@ class EgoController:
         row = self._row(vehicle, now, offset, plan_d, replanned, fallback)
         self.rows.append(row)
         return row
+
+    def _settle(self, offset: float, dt: float) -> float:
+        """Offset [m] to command without a plan: the lane centre, approached from a residual ``offset`` [m]
+        below ``RECENTRE_TOLERANCE_M`` (a plan that ended on a junction's internal lane) by at most
+        j_max dt^3 / 3 per step, so that the executed third difference stays within a third of the planner's
+        lateral jerk bound (one step of 0.012 m was 12 m/s3); exactly 0.0 once there (the waiting ego's
+        lateral command must be exactly 0 for SUMO's drivers to cooperate, see ``ask_for_gap``)."""
+        if not math.isfinite(offset):
+            return 0.0
+        step = self.parameters.planner.max_lat_jerk_m_s3 * dt ** 3 / 3.0
+        return 0.0 if abs(offset) <= step else offset - math.copysign(step, offset)
 
     def _speed(self, vehicle: VehicleState, neighbours: tuple[NeighbourState, ...], lane_end: float, now: float,
                *, waiting: bool) -> float:
