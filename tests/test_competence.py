@@ -507,3 +507,28 @@ def test_a_residual_offset_is_settled_within_the_jerk_bound_and_then_held_at_exa
     assert np.max(np.abs(np.diff(offsets, 3))) / DT_S ** 3 <= 6.0 / 3.0 + 1e-9
     settled = math.ceil(0.0124 / step)     # steps to remove it
     assert np.all(offsets[settled:] == 0.0) and np.all(offsets[:settled] < 0.0)
+
+
+def test_a_car_beyond_the_target_lane_is_no_leader_while_the_plan_stops_short_of_it() -> None:
+    """Measured (ramp 1600 veh/h/lane, seed 5): changing into lane 1 at 1.3 m/s sideways, the ego braked at
+    9 m/s2 from 6.8 to 0.5 m/s because a car alongside in lane 2 (0.9 m ahead of it, 4.2 m to the side)
+    "would overlap within the 2 s merge horizon" when the ego's lateral speed was extrapolated, while the
+    plan stopped 0.87 m further, 3.3 m from that car's centre. The horizon now uses the plan's own lateral
+    displacement. Here: a 3 s change from lane 0 to lane 1 (peak lateral speed 1.875 x 3.2 / 3 = 2.0 m/s)
+    beside a car in lane 2 driving alongside, 3 m ahead: the ego never brakes harder than comfortably."""
+    kernel = road()
+    add(kernel, "ego", 0, 50.0, 10.0)
+    add(kernel, "beside", 2, 53.0, 10.0)
+    kernel.step()
+    parameters = ControllerParameters(longitudinal=LongitudinalParameters(desired_speed_m_s=10.0),
+                                      lane_change_duration_s=3.0)
+    controller = EgoController(kernel, "quintic", parameters, LaneMission("ego", target_lane_index=1))
+
+    def keep_beside(k: FakeKernel, _t: float) -> None:
+        k.set_ego_speed("beside", 10.0)
+
+    seen = drive(controller, kernel, 8.0, keep_beside)
+    speeds = np.array([float(row["speed_m_s"]) for row in controller.rows])
+    assert controller.mission_success and not seen
+    assert np.min(np.diff(speeds)) / DT_S >= -2.0   # [m/s2] comfortable
+    assert any(row["planner_state"] == "lane_change" for row in controller.rows)

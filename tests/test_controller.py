@@ -190,3 +190,32 @@ def test_a_neighbour_with_a_non_finite_state_is_ignored_not_fatal() -> None:
     blocked = EgoController(kernel, "quintic", parameters(), LaneMission("ego", target_lane_index=1))
     blocked.step()
     assert blocked.neighbours_dropped == 0 and blocked.state == "yield"
+
+
+def test_the_ttc_check_predicts_the_ego_slowing_behind_a_stopped_car_it_follows() -> None:
+    """Measured (ramp 1600 veh/h/lane, seed 5): a change out of the acceleration lane at 6-8 m/s and +1.8
+    m/s2 was aborted because the check held that acceleration for the whole plan and ran the ego into a
+    stopped car 48 m ahead in its own lane. The check now drives the ego with its speed controller (IDM,
+    braking at most ``stop_decel_m_s2`` = 3 m/s2) and counts a leader it follows only where the bodies would
+    touch. Oracles: 7 m/s stops within 7^2 / (2 x 3) = 8.2 m < 48 m, so no touch (the constant-acceleration
+    check closes in at 1.8 m/s2 until the ego has left the lane: TTC 0.75 s); 15 m/s with the car 8 m ahead cannot stop (37.5 m): TTC 0."""
+    from cosim.control.controller import check_times, ego_follow_motion, predicted_min_ttc
+    from cosim.planning import ObstacleState, make_planner
+    from cosim.planning.base import EgoState, PlanRequest
+    from cosim.planning.manoeuvres import lane_change
+
+    longitudinal = LongitudinalParameters(desired_speed_m_s=25.0)
+    for speed, ahead_m, touches in ((7.0, 48.0, False), (15.0, 8.0 + 5.0, True)):
+        ego = EgoState(speed=speed, acceleration=1.8, length=5.0)
+        trajectory = make_planner("quintic").plan(PlanRequest(ego, lane_change(3.2, 6.0), ())).trajectory
+        stopped = ObstacleState(s=ahead_m, d=0.0, speed=0.0, length=5.0, width=1.8, name="stopped")
+        motion = ego_follow_motion(trajectory, (stopped,), ego, start_s=0.0, end_s=7.0, step_s=0.1, d_shift_m=0.0,
+                                   parameters=longitudinal, max_speed_m_s=25.0, max_braking_m_s2=3.0)
+        assert motion[0].shape == check_times(0.0, 7.0, 0.1).shape
+        assert np.all(np.diff(motion[0]) >= -1e-12) and np.min(np.diff(motion[1])) >= -3.0 * 0.1 - 1e-12
+        followed = predicted_min_ttc(trajectory, (stopped,), ego, start_s=0.0, end_s=7.0, step_s=0.1,
+                                     ego_motion=motion, followed=frozenset({"stopped"}))
+        constant = predicted_min_ttc(trajectory, (stopped,), ego, start_s=0.0, end_s=7.0, step_s=0.1,
+                                     ego_accel_m_s2=1.8, ego_max_speed_m_s=25.0)
+        assert constant < 1.0    # the constant-acceleration check: far below any T_safe (an abort)
+        assert followed == (0.0 if touches else math.inf)

@@ -40,7 +40,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from cosim.control.gaps import GapChoice, GapParameters, alignment_acceleration, choose_gap, follower_braking
-from cosim.control.longitudinal import LongitudinalParameters, idm_acceleration, leaders, next_speed
+from cosim.control.longitudinal import (LongitudinalParameters, follow_rollout, idm_acceleration, leaders,
+                                        next_speed)
 from cosim.control.mission import LaneMission, Mission, route_lane
 from cosim.control.perception import AccelerationFilter, perceive, usable
 from cosim.errors import InputError, PlanningError
@@ -192,10 +193,39 @@ def quintic_peaks(distance_m: float, speed_m_s: float, acceleration_m_s2: float,
     return float(np.max(np.abs(jerk))), float(np.max(np.abs(acc)))
 
 
+def check_times(start_s: float, end_s: float, step_s: float) -> np.ndarray:
+    """The TTC check's sample times [s] (plan time) from ``start_s`` to ``end_s`` in steps of ``step_s``."""
+    return np.arange(start_s, end_s + 0.5 * step_s, step_s)
+
+
+def ego_follow_motion(trajectory: Trajectory, obstacles: tuple[ObstacleState, ...], ego: EgoState, *,
+                      start_s: float, end_s: float, step_s: float, d_shift_m: float,
+                      parameters: LongitudinalParameters, max_speed_m_s: float,
+                      max_braking_m_s2: float) -> tuple[np.ndarray, np.ndarray]:
+    """The ego's (s [m], speed [m/s]) on :func:`check_times` as its speed controller drives it along the
+    plan's d(t) + ``d_shift_m`` behind the predicted obstacles (:func:`follow_rollout`): it slows behind a
+    queue ahead instead of driving into it at its present acceleration (measured: a change out of an
+    acceleration lane with a stopped car 48 m ahead, the ego at 6-8 m/s and +1.8 m/s2, aborted because the
+    constant-acceleration prediction ran into that car)."""
+    times = check_times(start_s, end_s, step_s)
+    motions = [predict(o, times - start_s) for o in obstacles]
+
+    def stack(field: str) -> np.ndarray:
+        return np.array([np.asarray(getattr(m, field), dtype=float) for m in motions]).reshape(len(motions), len(times))
+
+    ego_d = np.asarray(trajectory.d(times), dtype=float) + d_shift_m
+    return follow_rollout(ego.speed, times - start_s, ego_d, ego.length, ego.width, stack("s"), stack("d"),
+                          stack("vs"), np.array([o.length for o in obstacles]),
+                          np.array([o.width for o in obstacles]), parameters,
+                          max_speed_m_s=max_speed_m_s, max_braking_m_s2=max_braking_m_s2)
+
+
 def predicted_min_ttc(trajectory: Trajectory, obstacles: tuple[ObstacleState, ...], ego: EgoState,
                       *, start_s: float, end_s: float, step_s: float, d_shift_m: float = 0.0,
                       min_gap_m: float = 0.0, ego_accel_m_s2: float = 0.0,
-                      ego_max_speed_m_s: float = 70.0) -> float:
+                      ego_max_speed_m_s: float = 70.0,
+                      ego_motion: tuple[np.ndarray, np.ndarray] | None = None,
+                      followed: frozenset[str] = frozenset()) -> float:
     """Minimum car-following TTC [s] (``cosim.planning.safety``) of the plan from plan time ``start_s`` to
     ``end_s`` [s] against every obstacle; the ego moves from ``s = 0`` at ``start_s`` with its speed and
     constant acceleration ``ego_accel_m_s2`` [m/s2] (clipped at standstill and at ``ego_max_speed_m_s``
@@ -204,18 +234,30 @@ def predicted_min_ttc(trajectory: Trajectory, obstacles: tuple[ObstacleState, ..
     ``start_s``. For a vehicle the ego does not overlap laterally at ``start_s`` (one in another lane), a
     later overlapping bumper gap below ``min_gap_m`` [m] counts as TTC 0: a vehicle just ahead that pulls
     away has an infinite TTC, but the ego must not cut in 1 m behind it.
+    ``ego_motion``: the ego's (s [m], speed [m/s]) on the grid :func:`check_times` instead (the speed
+    controller's rollout, :func:`ego_follow_motion`); obstacles named in ``followed`` (leaders the speed
+    controller follows) count only where the bodies would touch (TTC 0).
     +inf when there are no obstacles or no conflict."""
     if not obstacles or end_s <= start_s:
         return math.inf
-    times = np.arange(start_s, end_s + 0.5 * step_s, step_s)
-    ego_motion = predict(ObstacleState(s=0.0, d=0.0, speed=ego.speed, acceleration=ego_accel_m_s2,
-                                       length=ego.length, width=ego.width,
-                                       max_speed=max(ego_max_speed_m_s, ego.speed)), times - start_s)
-    ego_s, ego_vs = np.asarray(ego_motion.s, dtype=float), np.asarray(ego_motion.vs, dtype=float)
+    times = check_times(start_s, end_s, step_s)
+    if ego_motion is None:
+        constant = predict(ObstacleState(s=0.0, d=0.0, speed=ego.speed, acceleration=ego_accel_m_s2,
+                                         length=ego.length, width=ego.width,
+                                         max_speed=max(ego_max_speed_m_s, ego.speed)), times - start_s)
+        ego_motion = (np.asarray(constant.s, dtype=float), np.asarray(constant.vs, dtype=float))
+    ego_s, ego_vs = ego_motion
     ego_d = np.asarray(trajectory.d(times), dtype=float) + d_shift_m
     smallest = math.inf
     for obstacle in obstacles:
         motion = predict(obstacle, times - start_s)
+        if obstacle.name in followed:
+            # a leader the speed controller follows: a conflict only where the bodies would touch although
+            # the ego brakes as the prediction allows (its TTC is the car following's, not the manoeuvre's)
+            touching = lateral_overlap(ego_d, motion.d, ego.width, obstacle.width) & (
+                bumper_gap(ego_s, motion.s, ego.length, obstacle.length) <= 0.0)
+            smallest = 0.0 if touching.any() else smallest
+            continue
         ttc = car_following_ttc(ego_s, ego_d, ego_vs, motion.s, motion.d, motion.vs,
                                 ego_length=ego.length, ego_width=ego.width,
                                 obs_length=obstacle.length, obs_width=obstacle.width)
@@ -267,6 +309,7 @@ class EgoController:
         self._respecting = False
         self._ego_accel_m_s2 = 0.0
         self._free_accel_m_s2 = 0.0  # [m/s2] the IDM acceleration without gap alignment, this step
+        self._longitudinal_now = parameters.longitudinal  # the speed controller's parameters this step
         self._ego_ceiling_m_s = math.inf  # [m/s] the fastest the ego will drive over a plan, this step
         self._acceleration_filter = AccelerationFilter(parameters.acceleration_filter_s)
         self._accelerations: dict[str, float] = {}
@@ -309,9 +352,11 @@ class EgoController:
         self._accelerations = self._acceleration_filter.update(neighbours, dt)
         self._ego_accel_m_s2 = vehicle.accel_m_s2
         longitudinal = self._longitudinal(vehicle)
+        self._longitudinal_now = longitudinal
         self._free_accel_m_s2 = idm_acceleration(vehicle.speed_m_s, leaders(
             neighbours, vehicle.length_m, vehicle.width_m, longitudinal.lateral_margin_m,
-            merge_horizon_s=longitudinal.merge_horizon_s, ego_lateral_speed_m_s=vehicle.lateral_speed_m_s),
+            merge_horizon_s=longitudinal.merge_horizon_s, ego_lateral_speed_m_s=vehicle.lateral_speed_m_s,
+            ego_lateral_shift_m=self._planned_shift(now, longitudinal.merge_horizon_s)),
             longitudinal)
         replanned = fallback = False
         lane_ends = kernel.lane_ends(ego_id)
@@ -387,6 +432,14 @@ class EgoController:
         self.rows.append(row)
         return row
 
+    def _planned_shift(self, now: float, horizon_s: float) -> float | None:
+        """Lateral displacement [m] of the running plan over the next ``horizon_s`` [s] (it stays at its
+        target after its end); ``None`` without a plan (then the present lateral speed is extrapolated)."""
+        if self._plan is None:
+            return None
+        return self._plan.d_at(min(now + horizon_s, self._plan.start_time_s + self._plan.trajectory.end_time)) \
+            - self._plan.d_at(now)
+
     def _settle(self, offset: float, dt: float) -> float:
         """Offset [m] to command without a plan: the lane centre, approached from a residual ``offset`` [m]
         below ``RECENTRE_TOLERANCE_M`` (a plan that ended on a junction's internal lane) by at most
@@ -426,7 +479,8 @@ class EgoController:
         cap = alignment_acceleration(self.gap_choice, vehicle.speed_m_s, p.gaps) if waiting else math.inf
         speed = next_speed(vehicle.speed_m_s, neighbours, vehicle.length_m, vehicle.width_m, longitudinal,
                            dt, stop_distance_m=stop, accel_cap_m_s2=cap,
-                           ego_lateral_speed_m_s=vehicle.lateral_speed_m_s)
+                           ego_lateral_speed_m_s=vehicle.lateral_speed_m_s,
+                           ego_lateral_shift_m=self._planned_shift(now, longitudinal.merge_horizon_s))
         speed = min(speed, max(inside_cap, 0.0))
         if changing_out and vehicle.speed_m_s <= CREEP_SPEED_M_S + 1e-9:
             speed = min(speed, CREEP_SPEED_M_S)  # creeping stays creeping (plans were checked at that speed)
@@ -523,8 +577,10 @@ class EgoController:
     def _plan_ttc(self, trajectory: Trajectory, obstacles: tuple[ObstacleState, ...], ego: EgoState,
                   start_s: float, d_shift_m: float = 0.0, *, running: bool = False) -> float:
         """Predicted minimum TTC [s] of a plan from plan time ``start_s`` [s] (:func:`predicted_min_ttc`).
-        The ego's acceleration over the plan: the one it has, or the one the speed controller will give it
-        while the manoeuvre runs (no gap alignment then): the smaller TTC of the two counts. The same rule
+        The ego's motion over the plan is its speed controller's (:func:`ego_follow_motion`: the IDM behind
+        the predicted vehicles ahead that overlap it along the plan, braking at most ``stop_decel_m_s2``);
+        the leaders it follows now (ahead, overlapping it laterally) count only where the bodies would
+        touch, their car-following TTC is the speed controller's business, not the manoeuvre's. The same rule
         accepts a change and judges it while it runs, so only a change of the traffic flips the decision.
         A change that runs (``running``) keeps to ``RUNNING_GAP_SHARE`` x ``min_gap_m`` (hysteresis, as
         T_safe + ``accept_margin_s`` vs T_safe: a queue creeping up behind a zipper merger must not make it
@@ -548,12 +604,20 @@ class EgoController:
         for o in obstacles:
             share = min(1.0, o.speed / QUEUE_SPEED_M_S) if o.s < 0.0 else 1.0
             groups.setdefault(min_gap * share, []).append(o)
-        return min(predicted_min_ttc(trajectory, tuple(group), ego, start_s=start_s, min_gap_m=gap,
-                                     ego_accel_m_s2=accel, ego_max_speed_m_s=self._ego_ceiling_m_s,
-                                     end_s=trajectory.end_time + p.check_after_s, step_s=p.check_step_s,
-                                     d_shift_m=d_shift_m)
-                   for accel in {self._ego_accel_m_s2, self._free_accel_m_s2} for gap, group in groups.items()) \
-            if groups else math.inf
+        if not groups:
+            return math.inf
+        end_s = trajectory.end_time + p.check_after_s
+        longitudinal = self._longitudinal_now
+        motion = ego_follow_motion(trajectory, obstacles, ego, start_s=start_s, end_s=end_s, step_s=p.check_step_s,
+                                   d_shift_m=d_shift_m, parameters=longitudinal,
+                                   max_speed_m_s=self._ego_ceiling_m_s, max_braking_m_s2=longitudinal.stop_decel_m_s2)
+        ego_d = float(trajectory.d(start_s)) + d_shift_m
+        followed = frozenset(o.name for o in obstacles
+                             if o.s > 0.0 and abs(o.d - ego_d) < 0.5 * (o.width + ego.width))
+        return min(predicted_min_ttc(trajectory, tuple(group), ego, start_s=start_s, min_gap_m=gap, end_s=end_s,
+                                     step_s=p.check_step_s, d_shift_m=d_shift_m, ego_motion=motion,
+                                     followed=followed)
+                   for gap, group in groups.items())
 
     def _next_lane(self, vehicle: VehicleState, target: int) -> int | None:
         """The next lane towards lane ``target`` (one lane per manoeuvre); None when the edge lacks it."""

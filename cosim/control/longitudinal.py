@@ -20,6 +20,8 @@ import math
 from dataclasses import dataclass
 from typing import Sequence
 
+import numpy as np
+
 from cosim.sumo.kernel import NeighbourState
 
 
@@ -57,18 +59,22 @@ class LongitudinalParameters:
 
 def leaders(neighbours: Sequence[NeighbourState], ego_length_m: float, ego_width_m: float,
             lateral_margin_m: float = 0.0, *, merge_horizon_s: float = 0.0,
-            ego_lateral_speed_m_s: float = 0.0) -> list[tuple[float, float]]:
+            ego_lateral_speed_m_s: float = 0.0, ego_lateral_shift_m: float | None = None,
+            ) -> list[tuple[float, float]]:
     """(bumper gap [m], leader speed [m/s]) of every neighbour ahead of the ego that overlaps it laterally
-    now or, moving sideways at its present speed relative to the ego's ``ego_lateral_speed_m_s`` [m/s],
-    within ``merge_horizon_s`` [s] (the lateral offset is linear in time, so checking both ends suffices
-    for "moving towards": the closest approach over the horizon)."""
+    now or, moving sideways at its present speed, within ``merge_horizon_s`` [s] relative to the ego, which
+    moves sideways by ``ego_lateral_shift_m`` [m] over the horizon (its plan's; default its present
+    ``ego_lateral_speed_m_s`` [m/s] x the horizon: a plan that ends earlier must not make a car beyond its
+    target lane a leader). The relative offset is taken as linear in time, so checking both ends suffices
+    for "moving towards": the closest approach over the horizon."""
     found = []
     for n in neighbours:
         if n.rel_s_m <= 0.0:
             continue
         reach = 0.5 * (ego_width_m + n.width_m) + lateral_margin_m
         d_now = float(n.rel_d_m)
-        d_later = d_now + (float(n.rel_vd_m_s) - ego_lateral_speed_m_s) * merge_horizon_s
+        shift = ego_lateral_speed_m_s * merge_horizon_s if ego_lateral_shift_m is None else ego_lateral_shift_m
+        d_later = d_now + float(n.rel_vd_m_s) * merge_horizon_s - shift
         crosses = d_now * d_later <= 0.0  # passes the ego's centre line within the horizon
         if abs(d_now) >= reach and abs(d_later) >= reach and not crosses:
             continue
@@ -94,13 +100,15 @@ def idm_acceleration(speed_m_s: float, leader_gaps: Sequence[tuple[float, float]
 
 def next_speed(speed_m_s: float, neighbours: Sequence[NeighbourState], ego_length_m: float, ego_width_m: float,
                parameters: LongitudinalParameters, step_s: float, *, stop_distance_m: float = math.inf,
-               accel_cap_m_s2: float = math.inf, ego_lateral_speed_m_s: float = 0.0) -> float:
+               accel_cap_m_s2: float = math.inf, ego_lateral_speed_m_s: float = 0.0,
+               ego_lateral_shift_m: float | None = None) -> float:
     """Speed [m/s] to command for the next step of ``step_s`` [s] (never below 0). ``stop_distance_m`` [m]:
     distance from the front bumper to a point the ego must not pass (the end of a lane that does not
     continue on its route); see :func:`stop_acceleration`. ``accel_cap_m_s2`` [m/s2]: a further upper
     bound (the alignment with a chosen gap, ``cosim.control.gaps``), never below ``-max_decel``."""
     gaps = leaders(neighbours, ego_length_m, ego_width_m, parameters.lateral_margin_m,
-                   merge_horizon_s=parameters.merge_horizon_s, ego_lateral_speed_m_s=ego_lateral_speed_m_s)
+                   merge_horizon_s=parameters.merge_horizon_s, ego_lateral_speed_m_s=ego_lateral_speed_m_s,
+                   ego_lateral_shift_m=ego_lateral_shift_m)
     acceleration = idm_acceleration(speed_m_s, gaps, parameters)
     if math.isfinite(stop_distance_m):
         acceleration = min(acceleration, stop_acceleration(speed_m_s, stop_distance_m, parameters))
@@ -123,4 +131,42 @@ def stop_acceleration(speed_m_s: float, distance_m: float, parameters: Longitudi
     return -min(needed, parameters.max_decel_m_s2)
 
 
-__all__ = ["LongitudinalParameters", "idm_acceleration", "leaders", "next_speed", "stop_acceleration"]
+def follow_rollout(speed_m_s: float, times_s: np.ndarray, ego_d_m: np.ndarray, ego_length_m: float,
+                   ego_width_m: float, others_s_m: np.ndarray, others_d_m: np.ndarray, others_vs_m_s: np.ndarray,
+                   others_length_m: np.ndarray, others_width_m: np.ndarray, parameters: LongitudinalParameters,
+                   *, max_speed_m_s: float, max_braking_m_s2: float) -> tuple[np.ndarray, np.ndarray]:
+    """The ego's predicted (position s [m] from 0, speed [m/s]) at ``times_s`` [s] (from 0) under this
+    module's speed controller: the IDM behind every vehicle ahead that overlaps it laterally at that time
+    (the ego's offsets ``ego_d_m`` along its plan; the others' predicted ``others_*`` arrays of shape
+    (vehicles, times)), its acceleration clipped to [-``max_braking_m_s2``, a_max] (the braking the
+    prediction counts on: a conflict that needs harder braking shows as a shrinking gap), the speed to
+    [0, ``max_speed_m_s``]. Semi-implicit Euler on the grid of ``times_s``."""
+    p = parameters
+    times = np.asarray(times_s, dtype=float)
+    s, v = np.zeros_like(times), np.zeros_like(times)
+    v[0] = max(0.0, speed_m_s)
+    reach = 0.5 * (ego_width_m + np.asarray(others_width_m, dtype=float)) + p.lateral_margin_m
+    half_lengths = 0.5 * (ego_length_m + np.asarray(others_length_m, dtype=float))
+    root = 2.0 * math.sqrt(p.max_accel_m_s2 * p.comfortable_decel_m_s2)
+    for k in range(len(times) - 1):
+        speed = v[k]
+        acceleration = p.max_accel_m_s2 * (1.0 - (speed / p.desired_speed_m_s) ** p.exponent)
+        if len(reach):
+            ahead = (others_s_m[:, k] > s[k]) & (np.abs(others_d_m[:, k] - ego_d_m[k]) < reach)
+            if ahead.any():
+                gap = others_s_m[ahead, k] - s[k] - half_lengths[ahead]
+                desired = p.min_gap_m + np.maximum(0.0, speed * p.time_headway_s
+                                                   + speed * (speed - others_vs_m_s[ahead, k]) / root)
+                if np.any(gap <= 0.0):
+                    acceleration = -p.max_decel_m_s2
+                else:
+                    acceleration -= p.max_accel_m_s2 * float(np.max((desired / gap) ** 2))
+        acceleration = max(-max_braking_m_s2, min(p.max_accel_m_s2, acceleration))
+        dt = times[k + 1] - times[k]
+        v[k + 1] = min(max(0.0, speed + acceleration * dt), max(max_speed_m_s, v[0]))
+        s[k + 1] = s[k] + 0.5 * (speed + v[k + 1]) * dt
+    return s, v
+
+
+__all__ = ["LongitudinalParameters", "follow_rollout", "idm_acceleration", "leaders", "next_speed",
+           "stop_acceleration"]
