@@ -4,6 +4,6 @@ This package reads result tables (Parquet or CSV) only. Of ``cosim`` it imports 
 names in :mod:`cosim.schema`.
 """
 
-from analysis.errors import ReportError
+from .errors import ReportError
 
 __all__ = ["ReportError"]

@@ -15,7 +15,7 @@ import math
 
 import pandas as pd
 
-from analysis.stats import seeds_needed
+from .stats import seeds_needed
 
 ABSOLUTE_PRECISION: dict[str, float] = {
     "min_ttc_s": 0.5,  # [s]

@@ -26,8 +26,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.load import CELL_COLUMNS, STATUS_FAILED, STATUS_OK, read_table
-from analysis.traces import RUNS_FOLDER, ego_steps_path
+from .load import CELL_COLUMNS, STATUS_FAILED, STATUS_OK, read_table
+from .traces import RUNS_FOLDER, ego_steps_path
 
 STOPPED_SPEED_M_S = 0.5  # [m/s] below this the ego counts as at rest
 _STEP_TOLERANCE_S = 0.25  # [s] a last step this close to the end of the simulation reached the end

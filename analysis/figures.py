@@ -27,8 +27,8 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Patch
 from scipy import stats
 
-from analysis.load import STATUS_OK
-from analysis.measures import TTC_CAP_S, axis_label, prepare_values
+from .load import STATUS_OK
+from .measures import TTC_CAP_S, axis_label, prepare_values
 
 DENSITY_LABEL = "demand [veh/h/lane]"
 # Fixed colours for the planners the tool ships (from matplotlib's tab10 palette); others take the spare ones

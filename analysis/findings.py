@@ -20,9 +20,9 @@ from __future__ import annotations
 
 import pandas as pd
 
-from analysis.adequacy import adequacy_table
-from analysis.load import STATUS_OK
-from analysis.measures import measure_label, measure_unit
+from .adequacy import adequacy_table
+from .load import STATUS_OK
+from .measures import measure_label, measure_unit
 
 ALPHA = 0.05  # family-wise significance level of the findings
 ALL_EQUAL_NOTE = "all differences equal"  # note of analysis.paired for a constant non-zero difference

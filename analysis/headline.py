@@ -24,7 +24,7 @@ from collections.abc import Callable
 import numpy as np
 import pandas as pd
 
-from analysis.outcome import ALPHA, MEASURE_BY_COLUMN, POOLED
+from .outcome import ALPHA, MEASURE_BY_COLUMN, POOLED
 
 _UNITS = {"tet_3s_s": "s", "tit_3s_s2": "s²", "ego_time_loss_s": "s", "throughput_veh_h": "veh/h", "min_ttc_s": "s"}
 

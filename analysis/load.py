@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis.errors import ReportError
-from analysis.measures import MEASURE_COLUMNS, OPTIONAL_MEASURE_COLUMNS
+from .errors import ReportError
+from .measures import MEASURE_COLUMNS, OPTIONAL_MEASURE_COLUMNS
 from cosim.schema import RUN_SUMMARY_COLUMNS
 
 SUMMARY_FILE_NAMES: tuple[str, ...] = ("summary.parquet", "summary.csv")

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from analysis.adequacy import ABSOLUTE_PRECISION
-from analysis.measures import TTC_CAP_S, axis_label
+from .adequacy import ABSOLUTE_PRECISION
+from .measures import TTC_CAP_S, axis_label
 
 MEASURES_DOC = "docs/measures.md"  # measure definitions (relative to the repository root)
 

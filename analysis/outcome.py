@@ -35,9 +35,9 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from analysis.load import STATUS_OK
-from analysis.measures import OPTIONAL_MEASURE_COLUMNS, PET_CAP_S, TTC_CAP_S, prepare_values
-from analysis.paired import compare_pair
+from .load import STATUS_OK
+from .measures import OPTIONAL_MEASURE_COLUMNS, PET_CAP_S, TTC_CAP_S, prepare_values
+from .paired import compare_pair
 
 ALPHA = 0.05  # false-discovery rate of the significance marks
 POOLED = "all"  # density label of the rows pooled over densities

@@ -15,7 +15,7 @@ from collections.abc import Mapping, Sequence
 
 import pandas as pd
 
-from analysis.measures import TTC_CAP_S
+from .measures import TTC_CAP_S
 
 _NO_WRAP_CHARS = 24  # text cells up to this length (planner names, configs) never wrap
 STYLE = """

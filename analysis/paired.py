@@ -39,11 +39,11 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from analysis.errors import ReportError
-from analysis.load import STATUS_OK
-from analysis.measures import measure_unit, prepare_values
-from analysis.multiplicity import benjamini_hochberg_adjust, holm_adjust
-from analysis.stats import all_equal
+from .errors import ReportError
+from .load import STATUS_OK
+from .measures import measure_unit, prepare_values
+from .multiplicity import benjamini_hochberg_adjust, holm_adjust
+from .stats import all_equal
 
 PAIR_GROUP_COLUMNS: tuple[str, ...] = ("scenario", "density_veh_h_lane", "config")
 CORRECTION_METHODS = "Holm (family-wise error) and Benjamini-Hochberg (false discovery rate)"

@@ -26,19 +26,19 @@ from pathlib import Path
 import pandas as pd
 from matplotlib.figure import Figure
 
-from analysis import figures, page, traces
-from analysis.adequacy import adequacy_table
-from analysis.errors import ReportError
-from analysis.failures import failure_summary, failure_table
-from analysis.findings import findings
-from analysis.headline import headline
-from analysis.load import load_results, require_measures, require_planner
-from analysis.measures import DEFAULT_MEASURES, axis_label
-from analysis.methods import FIGURE_CAPTIONS, methods_html
-from analysis.outcome import outcome_table
-from analysis.paired import paired_comparisons
-from analysis.stats import SummaryOptions, summarize_cells
-from analysis.summary_table import outcome_html
+from . import figures, page, traces
+from .adequacy import adequacy_table
+from .errors import ReportError
+from .failures import failure_summary, failure_table
+from .findings import findings
+from .headline import headline
+from .load import load_results, require_measures, require_planner
+from .measures import DEFAULT_MEASURES, axis_label
+from .methods import FIGURE_CAPTIONS, methods_html
+from .outcome import outcome_table
+from .paired import paired_comparisons
+from .stats import SummaryOptions, summarize_cells
+from .summary_table import outcome_html
 
 __all__ = ["DEFAULT_MEASURES", "build_report", "json_value", "records"]
 

@@ -37,8 +37,8 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from analysis.load import CELL_COLUMNS, STATUS_FAILED, STATUS_OK
-from analysis.measures import measure_unit, prepare_values
+from .load import CELL_COLUMNS, STATUS_FAILED, STATUS_OK
+from .measures import measure_unit, prepare_values
 
 EQUAL_RELATIVE_TOLERANCE = 1e-9  # spread below this share of the largest magnitude counts as "all equal"
 

@@ -13,8 +13,8 @@ import math
 
 import pandas as pd
 
-from analysis.headline import pct, signed, signed2
-from analysis.outcome import MEASURE_BY_COLUMN, OUTCOME_MEASURES, POOLED
+from .headline import pct, signed, signed2
+from .outcome import MEASURE_BY_COLUMN, OUTCOME_MEASURES, POOLED
 
 _UNIT = {"tet_3s_s": "s", "tit_3s_s2": "s²", "min_ttc_s": "s", "min_pet_s": "s", "ego_time_loss_s": "s", "throughput_veh_h": "veh/h",
          "hdv_emergency_brakes": ""}

@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.load import REQUIRED_COLUMNS
-from analysis.measures import MEASURE_COLUMNS
+from .load import REQUIRED_COLUMNS
+from .measures import MEASURE_COLUMNS
 from cosim.schema import EGO_RUNNER_COLUMNS, EGO_STEP_COLUMNS
 
 LANES = 2  # lanes the synthetic demand is spread over

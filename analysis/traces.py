@@ -40,10 +40,10 @@ import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
-from analysis.figures import line_style, planner_series
-from analysis.errors import ReportError
-from analysis.load import STATUS_OK, read_table
-from analysis.measures import TTC_CAP_S, axis_label
+from .figures import line_style, planner_series
+from .errors import ReportError
+from .load import STATUS_OK, read_table
+from .measures import TTC_CAP_S, axis_label
 
 RUNS_FOLDER = "runs"
 EGO_STEPS_FILE_NAMES: tuple[str, ...] = ("ego_steps.parquet", "ego_steps.csv")

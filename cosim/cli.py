@@ -253,11 +253,11 @@ def version_line() -> str:
 
 
 def command_report(args: argparse.Namespace) -> int:
-    from analysis.errors import ReportError
-    from analysis.report import build_report
+    from cosim.analysis.errors import ReportError
+    from cosim.analysis.report import build_report
 
-    from analysis.load import load_results
-    from analysis.report import DEFAULT_MEASURES
+    from cosim.analysis.load import load_results
+    from cosim.analysis.report import DEFAULT_MEASURES
 
     try:
         baseline = args.baseline
@@ -269,7 +269,7 @@ def command_report(args: argparse.Namespace) -> int:
                             measures=args.measures or DEFAULT_MEASURES)
     except ReportError as exc:
         raise InputError(str(exc)) from None
-    from analysis.report import side_files_folder
+    from cosim.analysis.report import side_files_folder
     tables = side_files_folder(Path(path), Path(args.results_dir))
     print(f"report written to {path} (its tables: {tables / 'summary.csv'}, outcome.csv, paired.csv, "
           f"failed_runs.csv, summary.json)")

@@ -1,5 +1,6 @@
-"""The package as a user installs it: a wheel, installed outside the repository, runs a bundled scenario and
-finds the bundled experiments from an empty folder (issue 16)."""
+"""The package as a user installs it: a wheel, installed outside the repository, runs a bundled scenario,
+finds the bundled experiments from an empty folder and writes a report, and installs nothing but ``cosim``
+(issue 16: its report code is ``cosim.analysis``, not a generic top-level ``analysis``)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import json
 import os
 import subprocess
 import sys
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -25,6 +27,8 @@ def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
                             str(REPO)], capture_output=True, text=True, timeout=600)
     assert built.returncode == 0, built.stderr[-2000:]
     (wheel,) = (root / "dist").glob("cosim-*.whl")
+    with zipfile.ZipFile(wheel) as archive:
+        (root / "top_level.txt").write_text("\n".join(sorted({name.split("/")[0] for name in archive.namelist()})))
     site = root / "site"
     done = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(site),
                            str(wheel)], capture_output=True, text=True, timeout=600)
@@ -58,3 +62,33 @@ def test_an_installed_wheel_knows_the_bundled_experiments_and_their_scenarios(in
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-3000:]
     assert done.stdout.split()[0] == "60"
+
+
+def test_an_installed_wheel_has_no_top_level_package_but_cosim(installed: Path) -> None:
+    top_level = set((installed.parent / "top_level.txt").read_text().split())
+    assert {name for name in top_level if not name.endswith(".dist-info")} == {"cosim"}, top_level
+    assert not (installed / "analysis").exists()
+    assert (installed / "cosim" / "analysis" / "report.py").is_file()
+    assert not (installed / "cosim" / "analysis").is_symlink()  # the checkout's link became a copy
+
+
+def test_an_installed_wheel_writes_a_report_with_its_own_analysis_code(installed: Path, tmp_path: Path) -> None:
+    """``cosim report`` from the wheel, on a synthetic results folder with per-step traces; the process
+    imports the wheel's ``cosim.analysis`` and never a top-level ``analysis`` (in this test environment an
+    editable install of the checkout could provide one, so its absence from ``sys.modules`` is checked)."""
+    from analysis.synthetic import SyntheticSpec, synthetic_runs, write_results
+
+    results = write_results(tmp_path / "results", synthetic_runs(SyntheticSpec(
+        planners=("quintic", "ttc-double-quintic"), densities=(800.0,), seeds=(0, 1, 2))))
+    code = ("import sys, cosim.cli; code = cosim.cli.main(sys.argv[1:]); import cosim.analysis.report as r; "
+            "print('REPORT_FILE', r.__file__, file=sys.stderr); "
+            "print('TOP_LEVEL_ANALYSIS', 'analysis' in sys.modules, file=sys.stderr); sys.exit(code)")
+    done = subprocess.run([sys.executable, "-c", code, "report", str(results), "-o", str(tmp_path / "r.html")],
+                          cwd=tmp_path, env=dict(os.environ, PYTHONPATH=str(installed)), capture_output=True,
+                          text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    lines = dict(line.split(" ", 1) for line in done.stderr.splitlines() if line.startswith(("REPORT_FILE", "TOP_")))
+    assert Path(lines["REPORT_FILE"]).resolve().is_relative_to(installed.resolve())
+    assert lines["TOP_LEVEL_ANALYSIS"] == "False"
+    page = (tmp_path / "r.html").read_text(encoding="utf-8")
+    assert "ttc-double-quintic" in page and "id='figures'" in page

@@ -29,6 +29,7 @@ from cosim.schema import EGO_RUNNER_COLUMNS, RUN_SUMMARY_COLUMNS
 
 RUN_FILE = "run.json"
 SUMMARY_CODE = ("measures/", "experiment/run_summary.py", "schema.py")  # what a run's summary depends on
+REPORT_CODE = "analysis/"  # below cosim/: the report code, in no digest
 SUMMARY_CODE_FILE = "summary_code.txt"  # per run: the summary-code fingerprint its summary.json was made with
 
 
@@ -40,9 +41,12 @@ def summary_fingerprint() -> str:
 
 def code_digest(select: Callable[[str], bool], *, extra: tuple[Path, ...] = ()) -> str:
     """A hash (16 hex digits) of the ``cosim`` package's Python files whose path below ``cosim/`` passes
-    ``select``, names and contents, and of the ``extra`` files."""
+    ``select``, names and contents, and of the ``extra`` files. The report code (``cosim/analysis``: a link
+    to the top-level ``analysis/`` in a checkout, a folder in a wheel) reads finished runs only and is
+    never part of a digest, so a report fix reruns and re-summarises nothing."""
     package = Path(__file__).resolve().parents[1]
-    files = sorted(p for p in package.rglob("*.py") if select(p.relative_to(package).as_posix())) + list(extra)
+    names = ((p, p.relative_to(package).as_posix()) for p in package.rglob("*.py"))
+    files = sorted(p for p, name in names if not name.startswith(REPORT_CODE) and select(name)) + list(extra)
     digest = hashlib.sha256()
     for path in files:
         digest.update(str(path.relative_to(package.parent) if path.is_relative_to(package.parent) else path.name)
