@@ -17,14 +17,14 @@ from __future__ import annotations
 
 import base64
 import html
-import json
-import math
 from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
 
 import pandas as pd
 from matplotlib.figure import Figure
+
+from cosim.jsonio import json_ready, json_text
 
 from . import figures, page, traces
 from .adequacy import adequacy_table
@@ -40,7 +40,7 @@ from .paired import paired_comparisons
 from .stats import SummaryOptions, summarize_cells
 from .summary_table import outcome_html
 
-__all__ = ["DEFAULT_MEASURES", "build_report", "json_value", "records"]
+__all__ = ["DEFAULT_MEASURES", "build_report", "records"]
 
 _CELL_COLUMNS_SHOWN = (
     "scenario", "density_veh_h_lane", "planner", "config", "note", "n_runs", "n_failed", "n", "n_capped",
@@ -64,21 +64,9 @@ _SECTIONS = (
 )
 
 
-def json_value(value: object) -> object:
-    """A table value as JSON: NaN -> None, +-inf -> "inf"/"-inf", numpy scalars -> Python scalars."""
-    if hasattr(value, "item"):
-        value = value.item()  # type: ignore[union-attr]
-    if isinstance(value, float):
-        if math.isnan(value):
-            return None
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-    return value
-
-
 def records(frame: pd.DataFrame) -> list[dict[str, object]]:
-    """Rows of a table as JSON-ready dictionaries."""
-    return [{column: json_value(value) for column, value in row.items()} for row in frame.to_dict("records")]
+    """Rows of a table as JSON-ready dictionaries (:func:`cosim.jsonio.json_ready`)."""
+    return [json_ready(row) for row in frame.to_dict("records")]
 
 
 def _image(title: str, figure: Figure) -> str:
@@ -164,7 +152,7 @@ def build_report(
         "headline": answers, "findings": sentences, "outcome": records(outcome), "cells": records(cells),
         "paired": records(paired), "failed_runs": records(failures), "example_runs": examples,
     }
-    (out_dir / "summary.json").write_text(json.dumps(document, indent=1, allow_nan=False), encoding="utf-8")
+    (out_dir / "summary.json").write_text(json_text(document, indent=1), encoding="utf-8")
 
     body = _body(results.source, runs, failures, baseline, requested, cells, paired, outcome, answers, sentences,
                  options, figures_html)

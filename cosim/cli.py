@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import math
 import os
 import sys
@@ -35,6 +34,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from cosim.errors import CosimError, InputError
+from cosim.jsonio import json_text
 
 TABLE_COLUMNS = ("planner", "max_lat_jerk_m_s3", "rms_lat_jerk_m_s3", "max_lat_acc_m_s2", "max_curvature_1_m",
                  "min_ttc_s", "ttc_violations", "min_distance_m", "duration_s", "solve_ms", "iterations")
@@ -45,16 +45,6 @@ class ArgumentParser(argparse.ArgumentParser):
 
     def error(self, message: str) -> None:  # type: ignore[override]
         raise InputError(f"{message} (see '{self.prog} --help')")
-
-
-def _json_safe(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None if math.isnan(value) else ("inf" if value > 0 else "-inf")
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_safe(v) for v in value]
-    return value
 
 
 def _format(value: Any) -> str:
@@ -100,9 +90,9 @@ def command_plan(args: argparse.Namespace) -> int:
             write_figures(case, results, out)
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-        (out / "plan.json").write_text(json.dumps(_json_safe(rows), indent=2) + "\n")
+        (out / "plan.json").write_text(json_text(rows))
     if args.json:
-        print(json.dumps(_json_safe(rows), indent=2))
+        print(json_text(rows), end="")
     else:
         columns = (("case", "config") if args.case in ("ablation", "lane-change-jerk") else ()) + TABLE_COLUMNS
         print_table(rows, columns)
@@ -142,7 +132,7 @@ def command_run(args: argparse.Namespace) -> int:
     result = run(spec, out)
     summary = result.summary
     if args.json:
-        print(json.dumps(_json_safe(summary), indent=2))
+        print(json_text(summary), end="")
     else:
         width = max(map(len, RUN_SUMMARY_SHOWN))
         for name in RUN_SUMMARY_SHOWN:
@@ -159,7 +149,7 @@ def command_measures(args: argparse.Namespace) -> int:
 
     summary, differences = recompute(args.run_dir)
     if args.json:
-        print(json.dumps(_json_safe(summary), indent=2))
+        print(json_text(summary), end="")
     else:
         width = max(map(len, summary))
         for name, value in summary.items():

@@ -112,4 +112,4 @@ def test_analysis_imports_only_the_schema_of_cosim() -> None:
         "print(sorted(m for m in sys.modules if m.startswith(('cosim', 'libsumo', 'traci', 'sumolib'))))"
     )
     output = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout
-    assert output.strip() == "['cosim', 'cosim.schema']"
+    assert output.strip() == "['cosim', 'cosim.jsonio', 'cosim.schema']"

@@ -321,7 +321,7 @@ def read_resolved(run_dir: str | Path) -> dict[str, Any]:
     """A run folder's ``resolved.json`` (InputError naming the file when it is missing or unreadable)."""
     path = Path(run_dir) / RESOLVED_FILE
     try:
-        return read_json(path)
+        return read_json(path, null=None)
     except (OSError, ValueError) as exc:
         raise InputError(f"cannot read the run's resolved settings ({exc})", source=str(path)) from None
 

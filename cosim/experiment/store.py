@@ -12,6 +12,8 @@ from typing import Any, Callable
 
 import pandas as pd
 
+from cosim.jsonio import from_json, json_text
+
 EGO_STEPS_FILE = "ego_steps.parquet"
 NEIGHBOUR_STEPS_FILE = "neighbour_steps.parquet"
 SUMMARY_FILE = "summary.json"
@@ -30,22 +32,9 @@ def _atomic(target: Path, write: Callable[[Path], None]) -> Path:
     return target
 
 
-def json_safe(value: Any) -> Any:
-    """Non-finite floats as the strings "inf", "-inf", "nan" (JSON has no such numbers); numpy scalars
-    as Python numbers."""
-    if hasattr(value, "item") and not isinstance(value, (list, dict, str)):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
-    if isinstance(value, dict):
-        return {str(k): json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_safe(v) for v in value]
-    return value
-
-
 def write_json(target: str | Path, payload: Any) -> Path:
-    text = json.dumps(json_safe(payload), indent=2, sort_keys=False) + "\n"
+    """Write ``payload`` atomically as JSON (:func:`cosim.jsonio.json_text`: NaN as null, +-inf as "inf"/"-inf")."""
+    text = json_text(payload)
     return _atomic(Path(target), lambda path: path.write_text(text, encoding="utf-8"))
 
 
@@ -53,18 +42,11 @@ def write_parquet(target: str | Path, table: pd.DataFrame) -> Path:
     return _atomic(Path(target), lambda path: table.to_parquet(path, index=False))
 
 
-def read_json(source: str | Path) -> Any:
-    """Read a file of :func:`write_json`, turning "inf"/"-inf"/"nan" strings back into floats."""
-    def restore(value: Any) -> Any:
-        if value in ("inf", "-inf", "nan"):
-            return float(value)
-        if isinstance(value, dict):
-            return {k: restore(v) for k, v in value.items()}
-        if isinstance(value, list):
-            return [restore(v) for v in value]
-        return value
-    return restore(json.loads(Path(source).read_text(encoding="utf-8")))
+def read_json(source: str | Path, *, null: Any = math.nan) -> Any:
+    """Read a file of :func:`write_json`: "inf"/"-inf" (and an older file's "nan") back to floats, null to
+    ``null`` (NaN, as written; pass ``null=None`` for a file whose nulls mean "not set")."""
+    return from_json(json.loads(Path(source).read_text(encoding="utf-8")), null=null)
 
 
-__all__ = ["EGO_STEPS_FILE", "NEIGHBOUR_STEPS_FILE", "SUMMARY_FILE", "json_safe", "read_json", "write_json",
+__all__ = ["EGO_STEPS_FILE", "NEIGHBOUR_STEPS_FILE", "SUMMARY_FILE", "read_json", "write_json",
            "write_parquet"]
