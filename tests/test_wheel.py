@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -20,11 +21,16 @@ pytestmark = [pytest.mark.sumo, pytest.mark.slow]
 
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The wheel built from this checkout, installed (without dependencies: the test's own environment has
-    them) into a fresh folder."""
+    """The wheel built from a copy of this checkout (setuptools' build/ folder of an earlier build in the
+    checkout could leak stale modules into the wheel), installed (without dependencies: the test's own
+    environment has them) into a fresh folder."""
     root = tmp_path_factory.mktemp("wheel")
+    source = root / "source"
+    shutil.copytree(REPO, source, symlinks=True, ignore=shutil.ignore_patterns(
+        ".git", ".venv", "build", "dist", "*.egg-info", "__pycache__", ".pytest_cache", ".hypothesis", "results",
+        "out", "runs", "report"))
     built = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(root / "dist"),
-                            str(REPO)], capture_output=True, text=True, timeout=600)
+                            str(source)], capture_output=True, text=True, timeout=600)
     assert built.returncode == 0, built.stderr[-2000:]
     (wheel,) = (root / "dist").glob("cosim-*.whl")
     with zipfile.ZipFile(wheel) as archive:
