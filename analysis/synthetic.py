@@ -18,11 +18,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .load import REQUIRED_COLUMNS
-from .measures import MEASURE_COLUMNS
+from cosim.jsonio import json_text
 from cosim.schema import EGO_RUNNER_COLUMNS, EGO_STEP_COLUMNS
 
+from .load import REQUIRED_COLUMNS
+from .measures import MEASURE_COLUMNS
+
 LANES = 2  # lanes the synthetic demand is spread over
+SYNTHETIC_T_SAFE_S = 2.5  # [s] the T_safe that write_results records for every run
 SIM_S = 600.0  # [s] simulated time of every synthetic run
 
 
@@ -186,15 +189,27 @@ def write_ego_steps(results_dir: Path, key: str, steps: pd.DataFrame) -> Path:
     return path
 
 
+def write_resolved(results_dir: Path, key: str, t_safe_s: float = SYNTHETIC_T_SAFE_S) -> Path:
+    """Write the part of run ``key``'s ``runs/<key>/resolved.json`` the report reads (the planner's T_safe [s]),
+    where ``cosim run`` puts it (``settings.controller.planner.t_safe_s``)."""
+    folder = Path(results_dir) / "runs" / key
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / "resolved.json"
+    path.write_text(json_text({"settings": {"controller": {"planner": {"t_safe_s": t_safe_s}}}}), encoding="utf-8")
+    return path
+
+
 def write_results(results_dir: Path, runs: pd.DataFrame, traces: bool = True) -> Path:
-    """Write ``runs`` as ``summary.parquet`` of ``results_dir`` and, with ``traces``, a per-step ego table
-    for every ok run (a lane change starting 1 s later per run, so that the example lines differ)."""
+    """Write ``runs`` as ``summary.parquet`` of ``results_dir`` and, with ``traces``, a per-step ego table and
+    a ``resolved.json`` (:func:`write_resolved`) for every ok run (a lane change starting 1 s later per run, so
+    that the example lines differ)."""
     folder = Path(results_dir)
     folder.mkdir(parents=True, exist_ok=True)
     runs.to_parquet(folder / "summary.parquet", index=False)
     if traces:
         for index, key in enumerate(runs.loc[runs["status"] == "ok", "key"]):
             write_ego_steps(folder, str(key), synthetic_ego_steps(SyntheticTrace(lane_change_start_s=66.0 + index % 8)))
+            write_resolved(folder, str(key))
     return folder
 
 

@@ -21,8 +21,12 @@ Only the per-step tables of those runs are read (``runs/<key>/ego_steps.parquet`
   ``MAX_STEP_CHANGE_M`` per step) is a switch of reference lane, not motion; a step where both columns
   switch adds nothing. Both columns refer to the front-bumper centre.
 * Per-step minimum car-following TTC and TTC_2D over the neighbours [s], values above the report's cap
-  (10 s, ``inf`` = no conflict) drawn at the cap, with the TTC-penalised planner's T_safe (2.5 s) and the
-  exposure threshold of TET@3s / TIT@3s (3 s) marked.
+  (10 s, ``inf`` = no conflict) drawn at the cap, with the TTC-penalised planner's T_safe and the
+  exposure threshold of TET@3s / TIT@3s (3 s) marked. T_safe is each drawn run's own, read from its
+  ``runs/<key>/resolved.json`` (``settings.controller.planner.t_safe_s``, after the config's overrides), so
+  an ablation with another T_safe shows its own line (one line per distinct value, labelled with the runs
+  that have it when they differ); runs without a readable ``resolved.json`` get no T_safe line and the
+  caption says so.
 * Per-step minimum bumper-to-bumper gap to a laterally overlapping neighbour [m]; breaks in the line are
   steps without such a neighbour.
 
@@ -32,6 +36,8 @@ so that all stay visible.
 
 from __future__ import annotations
 
+import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,6 +46,8 @@ import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from cosim.jsonio import from_json
+
 from .figures import line_style, planner_series
 from .errors import ReportError
 from .load import STATUS_OK, read_table
@@ -47,7 +55,8 @@ from .measures import TTC_CAP_S, axis_label
 
 RUNS_FOLDER = "runs"
 EGO_STEPS_FILE_NAMES: tuple[str, ...] = ("ego_steps.parquet", "ego_steps.csv")
-T_SAFE_S = 2.5  # [s] TTC threshold T_safe of the TTC-penalised planner (cosim.planning default, paper's Table 6)
+RESOLVED_FILE = "resolved.json"  # a run's every effective setting (cosim.experiment.runner)
+T_SAFE_FIELD: tuple[str, ...] = ("settings", "controller", "planner", "t_safe_s")  # [s] its path in resolved.json
 EXPOSURE_TAU_S = 3.0  # [s] TTC threshold of the exposure measures TET@3s and TIT@3s
 MAX_LATERAL_SPEED_M_S = 10.0  # [m/s] faster lateral change = reference-lane switch (the ego vType's maxSpeedLat)
 MAX_STEP_CHANGE_M = 1.5  # [m] largest one-step lateral change taken as motion, well below one lane width
@@ -108,6 +117,23 @@ def ego_steps_path(results_dir: Path, key: str) -> Path | None:
     return None
 
 
+def run_t_safe(results_dir: Path, key: str) -> float | str:
+    """The TTC threshold T_safe [s] of run ``key``, from ``runs/<key>/resolved.json``; a short reason (str)
+    when the file is absent, unreadable or lacks a positive finite ``settings.controller.planner.t_safe_s``."""
+    path = results_dir / RUNS_FOLDER / key / RESOLVED_FILE
+    if not path.is_file():
+        return f"no {RESOLVED_FILE}"
+    try:
+        value: object = from_json(json.loads(path.read_text(encoding="utf-8")), null=None)
+    except (OSError, ValueError):
+        return f"{RESOLVED_FILE} unreadable"
+    for name in T_SAFE_FIELD:
+        value = value.get(name) if isinstance(value, dict) else None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+        return f"{RESOLVED_FILE} has no positive {'.'.join(T_SAFE_FIELD)}"
+    return float(value)
+
+
 def lateral_displacement(steps: pd.DataFrame) -> np.ndarray:
     """The ego's lateral displacement from its start lane [m] at every row of a per-step ego table (see
     the module docstring): 0 at the first row, left positive."""
@@ -142,10 +168,21 @@ def _note(axis: Axes, text: str) -> None:
     axis.text(0.5, 0.5, text, transform=axis.transAxes, ha="center", va="center")
 
 
+def _t_safe_lines(t_safe: dict[tuple[str, str], float], labels: dict[tuple[str, str], str]) -> list[tuple[float, str]]:
+    """(T_safe [s], legend label) per distinct value of the runs' T_safe; the label names the runs when the
+    values differ."""
+    values = sorted(set(t_safe.values()))
+    if len(values) == 1:
+        return [(values[0], f"T_safe {values[0]:g} s")]
+    return [(value, f"T_safe {value:g} s ({', '.join(labels[pair] for pair in sorted(t_safe) if t_safe[pair] == value)})")
+            for value in values]
+
+
 def example_figure(choice: ExampleChoice, steps: dict[tuple[str, str], pd.DataFrame],
-                   colours: dict[str, str]) -> Figure:
+                   colours: dict[str, str], t_safe: dict[tuple[str, str], float] | None = None) -> Figure:
     """The four panels of the module docstring for the per-step tables ``steps`` of ``choice``'s runs,
-    keyed by (planner, config)."""
+    keyed by (planner, config); ``t_safe`` holds the T_safe [s] of the runs whose ``resolved.json`` gives it
+    (none: no T_safe line)."""
     figure = Figure(figsize=(_FIGURE_WIDTH_IN, 4 * _PANEL_HEIGHT_IN), layout="constrained")
     lateral, ttc, ttc_2d, gap = figure.subplots(4, 1, sharex=True)
     figure.suptitle(f"Example run of scenario {choice.scenario}: {choice.density_veh_h_lane:g} veh/h/lane, "
@@ -173,7 +210,8 @@ def example_figure(choice: ExampleChoice, steps: dict[tuple[str, str], pd.DataFr
     for axis, column in ((ttc, "min_ttc_s"), (ttc_2d, "min_ttc2d_s")):
         column_traces = traces(column)
         _draw(axis, column_traces, colours, configs)
-        axis.axhline(T_SAFE_S, color="#d62728", linestyle="--", linewidth=1, label=f"T_safe {T_SAFE_S:g} s")
+        for value, label in _t_safe_lines(t_safe or {}, choice.labels):
+            axis.axhline(value, color="#d62728", linestyle="--", linewidth=1, label=label)
         axis.axhline(EXPOSURE_TAU_S, color="#d62728", linestyle=":", linewidth=1,
                      label=f"TET/TIT threshold {EXPOSURE_TAU_S:g} s")
         axis.set_ylim(0.0, TTC_CAP_S * 1.05)
@@ -239,4 +277,16 @@ def scenario_example(results_dir: Path, scenario_runs: pd.DataFrame, colours: di
     caption = f"Run chosen: {rule}. Run keys: {keys}."
     if problems:
         caption += f" Not drawn: {'; '.join(problems)}."
-    return ExampleTraces(choice, example_figure(choice, steps, colours), caption)
+    t_safe: dict[tuple[str, str], float] = {}
+    unknown = []
+    for row in choice.runs.itertuples(index=False):
+        if (row.planner, row.config) not in steps:
+            continue
+        value = run_t_safe(results_dir, str(row.key))
+        if isinstance(value, str):
+            unknown.append(f"{choice.labels[row.planner, row.config]}: {value}")
+        else:
+            t_safe[row.planner, row.config] = value
+    if unknown:
+        caption += f" T_safe not marked for {'; '.join(unknown)}."
+    return ExampleTraces(choice, example_figure(choice, steps, colours, t_safe), caption)

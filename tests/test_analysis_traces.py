@@ -18,11 +18,10 @@ from analysis.measures import TTC_CAP_S
 from analysis.report import build_report
 from analysis.stats import SummaryOptions
 from analysis.synthetic import (
-    SyntheticSpec, SyntheticTrace, quintic_share, synthetic_ego_steps, synthetic_runs, write_ego_steps,
+    SYNTHETIC_T_SAFE_S, SyntheticSpec, SyntheticTrace, quintic_share, synthetic_ego_steps, synthetic_runs,
+    write_ego_steps, write_resolved,
 )
-from analysis.traces import (
-    EXPOSURE_TAU_S, T_SAFE_S, TIME_LABEL, choose_example, lateral_displacement, scenario_example,
-)
+from analysis.traces import EXPOSURE_TAU_S, TIME_LABEL, choose_example, lateral_displacement, scenario_example
 from cosim.schema import EGO_RUNNER_COLUMNS
 
 PLANNERS = ("quintic", "sumo", "ttc-double-quintic")
@@ -41,12 +40,19 @@ def _trace(planner: str, seed: int) -> SyntheticTrace:
 
 
 def _results(tmp_path: Path, failed: set[tuple[str, float, int]], density: float = 1800.0) -> tuple[Path, pd.DataFrame]:
-    """A results folder with the summary and the per-step tables of every ok run at ``density``."""
+    """A results folder with the summary, the per-step tables and the resolved settings of every ok run at
+    ``density``."""
     runs = _runs(failed)
     runs.to_parquet(tmp_path / "summary.parquet")
     for row in runs[(runs["status"] == "ok") & (runs["density_veh_h_lane"] == density)].itertuples():
         write_ego_steps(tmp_path, row.key, synthetic_ego_steps(_trace(row.planner, row.seed)))
+        write_resolved(tmp_path, row.key)
     return tmp_path, runs
+
+
+def _thresholds(axis) -> dict[str, float]:
+    return {str(line.get_label()): float(line.get_ydata()[0]) for line in axis.get_lines()
+            if line.get_label() not in PLANNERS}
 
 
 def _planner_lines(axis) -> dict[str, object]:
@@ -111,8 +117,7 @@ def test_figure_draws_one_line_per_planner_from_the_chosen_runs(tmp_path: Path) 
         assert values.min() == pytest.approx(trace.min_ttc_s)
         raw = synthetic_ego_steps(_trace(planner, 1))["min_ttc_s"].to_numpy()
         np.testing.assert_array_equal(values, np.minimum(raw, TTC_CAP_S))
-    thresholds = sorted(float(line.get_ydata()[0]) for line in ttc.get_lines() if line.get_label() not in PLANNERS)
-    assert thresholds == [T_SAFE_S, EXPOSURE_TAU_S]
+    assert sorted(_thresholds(ttc).values()) == [SYNTHETIC_T_SAFE_S, EXPOSURE_TAU_S]
     assert any("every step" in text.get_text() for text in ttc_2d.texts)
     assert not any("every step" in text.get_text() for text in ttc.texts)
     junction_steps = int(synthetic_ego_steps(trace)["route_d_m"].isna().sum())
@@ -154,3 +159,26 @@ def test_report_embeds_the_example_and_records_its_runs(tmp_path: Path) -> None:
     example = document["example_runs"]["onramp"]
     assert (example["density_veh_h_lane"], example["seed"], example["drawn"]) == (1800.0, 0, True)
     assert sorted(example["keys"]) == sorted(chosen["key"])
+
+
+def test_an_ablation_runs_t_safe_is_read_from_its_resolved_settings(tmp_path: Path) -> None:
+    """Every drawn run's T_safe comes from its own ``resolved.json``: one 4.5 s line when all runs have 4.5 s,
+    one line per value (naming the runs) when they differ, none (and a caption note) without the file."""
+    results_dir, runs = _results(tmp_path, set())
+    choice = choose_example(runs)
+    assert choice is not None
+    keys = dict(zip(choice.runs["planner"], choice.runs["key"]))
+    colours = planner_colours(runs["planner"])
+    for key in keys.values():
+        write_resolved(results_dir, key, 4.5)
+    example = scenario_example(results_dir, runs, colours)
+    for axis in example.figure.axes[1:3]:
+        assert _thresholds(axis) == {"T_safe 4.5 s": 4.5, f"TET/TIT threshold {EXPOSURE_TAU_S:g} s": EXPOSURE_TAU_S}
+    write_resolved(results_dir, keys["quintic"], 2.0)
+    mixed = _thresholds(scenario_example(results_dir, runs, colours).figure.axes[1])
+    assert mixed["T_safe 2 s (quintic)"] == 2.0 and mixed["T_safe 4.5 s (sumo, ttc-double-quintic)"] == 4.5
+    (results_dir / "runs" / keys["sumo"] / "resolved.json").unlink()
+    (results_dir / "runs" / keys["quintic"] / "resolved.json").write_text("{not json", encoding="utf-8")
+    partial = scenario_example(results_dir, runs, colours)
+    assert [label for label in _thresholds(partial.figure.axes[1]) if label.startswith("T_safe")] == ["T_safe 4.5 s"]
+    assert "T_safe not marked for quintic: resolved.json unreadable; sumo: no resolved.json." in partial.caption

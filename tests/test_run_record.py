@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 import subprocess
 from pathlib import Path
 
@@ -54,3 +55,24 @@ def test_reading_a_folder_without_a_record_is_one_clear_error(tmp_path: Path) ->
     from cosim.errors import InputError
     with pytest.raises(InputError, match="resolved.json"):
         read_resolved(tmp_path)
+
+
+def test_the_example_trace_of_an_ablation_run_draws_its_own_t_safe(ablation_run: Path, tmp_path: Path) -> None:
+    """The report's trace figure of a real run with ``t_safe_s`` overridden to 4 s marks T_safe at 4 s, read
+    from the run's ``resolved.json`` in the sweep layout (``runs/<key>/``), not the planner's 2.5 s default."""
+    import pandas as pd
+
+    from analysis.figures import planner_colours
+    from analysis.load import validate_runs
+    from analysis.traces import scenario_example
+    from cosim.experiment.store import read_json
+
+    key = "ablation0000000"
+    shutil.copytree(ablation_run, tmp_path / "runs" / key)
+    runs = validate_runs(pd.DataFrame([{**read_json(ablation_run / "summary.json"), "key": key}]), tmp_path)
+    example = scenario_example(tmp_path, runs, planner_colours(runs["planner"]))
+    assert example.figure is not None, example.caption
+    marked = {str(line.get_label()): float(line.get_ydata()[0]) for line in example.figure.axes[1].get_lines()
+              if str(line.get_label()).startswith("T_safe")}
+    assert marked == {"T_safe 4 s": 4.0}
+    assert "T_safe not marked" not in example.caption
