@@ -42,6 +42,17 @@ EGO_RUNNER_COLUMNS: tuple[str, ...] = (
     "min_gap_m",           # minimum bumper gap to a laterally overlapping neighbour (NaN: none) [m]
 )
 
+# Columns that name the run on every row of each of its per-step tables (ego_steps.parquet and
+# neighbour_steps.parquet), after the table's own columns, so that runs/*/ego_steps.parquet concatenate:
+RUN_ID_COLUMNS: tuple[str, ...] = (
+    "key",                 # the run's key (cosim.experiment.sweep.run_key; the runs/<key>/ folder of a sweep)
+    "scenario",
+    "planner",
+    "config",
+    "density_veh_h_lane",
+    "seed",
+)
+
 # --- per-step neighbour table (one row per step and neighbour within range) -----------------------------
 NEIGHBOUR_STEP_COLUMNS: tuple[str, ...] = (
     "time_s",

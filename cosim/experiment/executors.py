@@ -173,7 +173,7 @@ def _execute_here(task: RunTask) -> dict[str, Any]:
     started = time.perf_counter()
     with _output_to(folder / RUN_LOG_FILE):
         try:
-            return {"key": task.key, **run(pickle.loads(task.spec), folder).summary}
+            return {"key": task.key, **run(pickle.loads(task.spec), folder, key=task.key).summary}
         except Exception as exc:  # a failed run is a row with its error; the sweep goes on
             return failed_row(task, f"{type(exc).__name__}: {exc}", time.perf_counter() - started)
 

@@ -9,8 +9,9 @@ step while the ego is in the network logs one ego row and one row per neighbour 
 
 Files: ``resolved.json`` (every effective setting: spec, scenario tables, controller and planner parameters
 after overrides, the SUMO command line), ``sumo/run.sumocfg`` (replays the run's HDV traffic:
-``sumo-gui -c sumo/run.sumocfg``), ``ego_steps.parquet`` (plus the column ``free_speed_m_s``),
-``neighbour_steps.parquet``, ``run.json``
+``sumo-gui -c sumo/run.sumocfg``), ``ego_steps.parquet`` (plus ``cosim.schema.EGO_RUNNER_COLUMNS``),
+``neighbour_steps.parquet`` (both ending in ``cosim.schema.RUN_ID_COLUMNS``: key, scenario, planner, config,
+density, seed), ``run.json``
 (:class:`cosim.experiment.run_summary.RunEvents`) and ``summary.json``, computed from those three by
 :func:`cosim.experiment.run_summary.summarise_run`: safety and comfort by ``cosim.measures.summarise``
 (collisions are those involving the ego); throughput = vehicles counted by the exit E1 loops between
@@ -43,7 +44,7 @@ from cosim.experiment.store import (EGO_STEPS_FILE, NEIGHBOUR_STEPS_FILE, SUMMAR
 from cosim.measures import ego_step_measures, outcome
 from cosim.names import SUMO_PLANNER
 from cosim.planning import PLANNERS
-from cosim.schema import EGO_STEP_COLUMNS, NEIGHBOUR_STEP_COLUMNS
+from cosim.schema import EGO_STEP_COLUMNS, NEIGHBOUR_STEP_COLUMNS, RUN_ID_COLUMNS
 from cosim.sumo.demand import (VTYPES_FILE, VTYPES_FILE_NAME, RunInputs, SpeedScheduler,
                                run_without_ego, write_run_inputs)
 from cosim.sumo.kernel import RunOptions
@@ -111,8 +112,8 @@ class RunResult:
 class _Run:
     """State of one run while it steps (see the module docstring)."""
 
-    def __init__(self, spec: RunSpec, scenario: Scenario, out_dir: Path) -> None:
-        self.spec, self.scenario, self.out_dir = spec, scenario, out_dir
+    def __init__(self, spec: RunSpec, scenario: Scenario, out_dir: Path, key: str) -> None:
+        self.spec, self.scenario, self.out_dir, self.key = spec, scenario, out_dir, key
         settings = scenario.settings
         duration = spec.duration_s if spec.duration_s is not None else settings.run.duration_s
         if duration <= settings.run.warmup_s:
@@ -144,7 +145,7 @@ class _Run:
         settings = self.scenario.settings
         scenario = asdict(replace(settings, controller=self.controller_parameters))
         scenario["run"].update(duration_s=self.events.duration_s, density_veh_h_lane=self.events.density_veh_h_lane)
-        return {"scenario": self.scenario.name, "scenario_file": str(self.scenario.source),
+        return {"key": self.key, "scenario": self.scenario.name, "scenario_file": str(self.scenario.source),
                 "network": str(self.scenario.network), "planner": self.spec.planner, "config": self.spec.config,
                 "seed": self.spec.seed, "density_veh_h_lane": self.events.density_veh_h_lane,
                 "duration_s": self.events.duration_s, "planner_overrides": dict(self.spec.planner_overrides),
@@ -308,10 +309,20 @@ class _Run:
             order = ego["time_s"].argsort(kind="stable").to_numpy()
             for name in ("min_ttc_s", "min_ttc2d_s", "min_gap_m"):
                 ego.loc[ego.index[order], name] = per_step[name].to_numpy()
-        return ego
+        return self._with_run_id(ego)
 
     def neighbour_table(self) -> pd.DataFrame:
-        return pd.DataFrame(self.neighbour_columns, columns=list(NEIGHBOUR_STEP_COLUMNS))
+        return self._with_run_id(pd.DataFrame(self.neighbour_columns, columns=list(NEIGHBOUR_STEP_COLUMNS)))
+
+    def _with_run_id(self, table: pd.DataFrame) -> pd.DataFrame:
+        """``table`` with ``cosim.schema.RUN_ID_COLUMNS`` (the same on every row) after its own columns."""
+        events = self.events
+        values = (self.key, events.scenario, events.planner, events.config, float(events.density_veh_h_lane),
+                  int(events.seed))
+        dtypes = ("str", "str", "str", "str", "float64", "int64")  # "str": pandas' text dtype, as the other text columns
+        for name, value, dtype in zip(RUN_ID_COLUMNS, values, dtypes):
+            table[name] = pd.Series([value] * len(table), index=table.index, dtype=dtype)
+        return table
 
 
 RESOLVED_FILE = "resolved.json"  # every effective setting of a run, written before SUMO starts
@@ -326,9 +337,18 @@ def read_resolved(run_dir: str | Path) -> dict[str, Any]:
         raise InputError(f"cannot read the run's resolved settings ({exc})", source=str(path)) from None
 
 
-def run(spec: RunSpec, out_dir: str | Path) -> RunResult:
+def spec_key(spec: RunSpec) -> str:
+    """The key a sweep gives ``spec`` (:func:`cosim.experiment.sweep.run_key`: spec, input files, code, SUMO)."""
+    from cosim.experiment.sweep import _scenario_inputs, run_key
+
+    return run_key(spec, _scenario_inputs(spec.scenario)[0])
+
+
+def run(spec: RunSpec, out_dir: str | Path, *, key: str | None = None) -> RunResult:
     """Run ``spec`` and write ``ego_steps.parquet``, ``neighbour_steps.parquet``, ``run.json`` and
-    ``summary.json`` into ``out_dir`` (SUMO's inputs and outputs in ``out_dir/sumo``).
+    ``summary.json`` into ``out_dir`` (SUMO's inputs and outputs in ``out_dir/sumo``). ``key`` (the sweep's,
+    or by default :func:`spec_key`) is written into ``resolved.json`` and, with the scenario, planner,
+    config, density and seed, into every row of the per-step tables (``cosim.schema.RUN_ID_COLUMNS``).
 
     Bad input (unknown scenario, missing files, routes over edges that do not exist, a negative density)
     raises InputError before SUMO starts. A failure during the run (SUMO error, ego not inserted, planner
@@ -337,7 +357,7 @@ def run(spec: RunSpec, out_dir: str | Path) -> RunResult:
     """
     folder = Path(out_dir)
     scenario = load_scenario(spec.scenario)
-    state = _Run(spec, scenario, folder)
+    state = _Run(spec, scenario, folder, spec_key(spec) if key is None else key)
     folder.mkdir(parents=True, exist_ok=True)
     write_json(folder / RESOLVED_FILE, state.resolved())
     kernel = LibsumoKernel(backend="traci" if spec.gui else spec.backend, gui=spec.gui)  # type: ignore[arg-type]
@@ -367,4 +387,5 @@ def run(spec: RunSpec, out_dir: str | Path) -> RunResult:
     return RunResult(summary, ego, neighbours, folder)
 
 
-__all__ = ["RESOLVED_FILE", "RunResult", "RunSpec", "SUMO_PLANNER", "planner_names", "read_resolved", "run"]
+__all__ = ["RESOLVED_FILE", "RunResult", "RunSpec", "SUMO_PLANNER", "planner_names", "read_resolved", "run",
+           "spec_key"]
