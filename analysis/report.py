@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import base64
 import html
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict
 from pathlib import Path
 
@@ -77,12 +77,15 @@ def _image(title: str, figure: Figure) -> str:
             f'src="data:image/png;base64,{encoded}">')
 
 
-def _figures_html(cells: pd.DataFrame, runs: pd.DataFrame, results_dir: Path) -> tuple[str, dict[str, object]]:
+def _figures_html(cells: pd.DataFrame, runs: pd.DataFrame, results_dir: Path,
+                  progress: Callable[[str], None]) -> tuple[str, dict[str, object]]:
     """The Figures section and, per scenario, the example runs it shows (for summary.json)."""
     colours = figures.planner_colours(runs["planner"])
     parts = []
     examples: dict[str, object] = {}
-    for scenario in sorted(runs["scenario"].unique()):
+    scenarios = sorted(runs["scenario"].unique())
+    for number, scenario in enumerate(scenarios, 1):
+        progress(f"figures of scenario {scenario} ({number}/{len(scenarios)})")
         parts.append(f"<h3>Scenario {html.escape(scenario)}</h3>")
         scenario_cells = cells[cells["scenario"] == scenario]
         scenario_runs = runs[runs["scenario"] == scenario]
@@ -118,12 +121,15 @@ def build_report(
     baseline: str,
     measures: Sequence[str] = DEFAULT_MEASURES,
     options: SummaryOptions = SummaryOptions(),
+    progress: Callable[[str], None] | None = None,
 ) -> Path:
     """Write the report of a results folder and return the path of the HTML file.
 
     Raises :class:`ReportError` for bad input (see :mod:`analysis.load`). The tables go to
-    :func:`side_files_folder`.
+    :func:`side_files_folder`. ``progress`` receives a line as each stage starts (``cosim report`` prints
+    them on stderr).
     """
+    progress = progress or (lambda _: None)
     results = load_results(results_dir)
     require_planner(results, baseline)
     requested = require_measures(measures)
@@ -134,13 +140,17 @@ def build_report(
 
     runs = results.runs
     summary_measures = tuple(dict.fromkeys((*requested, *figures.FIGURE_MEASURES)))
+    progress(f"statistics of {len(runs)} runs ({len(summary_measures)} measures, {options.n_resamples} bootstrap "
+             "resamples per cell)")
     cells = summarize_cells(runs, summary_measures, options)
+    progress(f"paired comparisons and outcomes against {baseline}")
     paired = paired_comparisons(runs, requested, baseline, options.confidence_level)
     outcome = outcome_table(runs, baseline, confidence_level=options.confidence_level)
     answers = headline(outcome)
     failures = failure_table(runs, results.source.parent, out_path.parent)  # links relative to the HTML file
     sentences = findings(cells[cells["measure"].isin(requested)], paired, results.failed, len(runs), runs=runs)
-    figures_html, examples = _figures_html(cells, runs, results.source.parent)
+    figures_html, examples = _figures_html(cells, runs, results.source.parent, progress)
+    progress(f"writing {out_path} and its tables")
 
     cells.to_csv(out_dir / "summary.csv", index=False)
     paired.to_csv(out_dir / "paired.csv", index=False)

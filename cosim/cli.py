@@ -129,7 +129,7 @@ def command_run(args: argparse.Namespace) -> int:
     load_scenario(args.scenario)  # bad input fails here, before anything is printed or SUMO starts
     if not args.json:
         print(f"running {args.scenario} with {args.planner} (seed {args.seed}) into {out}/ ...", file=sys.stderr)
-    result = run(spec, out)
+    result = run(spec, out, progress=True)
     summary = result.summary
     if args.json:
         print(json_text(summary), end="")
@@ -167,7 +167,7 @@ def command_animate(args: argparse.Namespace) -> int:
     from cosim.experiment.animate import render
 
     path = render(args.run_dir, args.output, fps=args.fps, every=args.every, window_m=args.window_m,
-                  start_s=args.start_s, end_s=args.end_s)
+                  start_s=args.start_s, end_s=args.end_s, progress=True)
     print(f"animation written to {path}")
     return 0
 
@@ -248,6 +248,7 @@ def command_report(args: argparse.Namespace) -> int:
 
     from cosim.analysis.load import load_results
     from cosim.analysis.report import DEFAULT_MEASURES
+    from cosim.experiment.progress import stderr_notes
 
     try:
         baseline = args.baseline
@@ -256,7 +257,7 @@ def command_report(args: argparse.Namespace) -> int:
             baseline = "quintic" if "quintic" in planners else planners[0]
         output = Path(args.output) if args.output else Path(args.results_dir) / "report" / "report.html"
         path = build_report(Path(args.results_dir), output, baseline=baseline,
-                            measures=args.measures or DEFAULT_MEASURES)
+                            measures=args.measures or DEFAULT_MEASURES, progress=stderr_notes("report"))
     except ReportError as exc:
         raise InputError(str(exc)) from None
     from cosim.analysis.report import side_files_folder

@@ -53,6 +53,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch, Polygon
 
 from cosim.errors import InputError
+from cosim.experiment.progress import ProgressLine
 from cosim.experiment.run_summary import RunEvents, read_run
 from cosim.experiment.scenario import load_scenario
 from cosim.measures.summary import ego_step_measures
@@ -349,21 +350,26 @@ def _draw_network(axes, net_path: Path) -> None:
                                        zorder=2))
 
 
+PROGRESS_LINES = 10  # progress lines per animation (render(progress=True)), on stderr
+
+
 def render(run_dir: str | Path, output: str | Path, *, fps: int = 10, every: int = 2, window_m: float = 120.0,
-           start_s: float | None = None, end_s: float | None = None) -> Path:
+           start_s: float | None = None, end_s: float | None = None, progress: bool = False) -> Path:
     """Write the animation of the run in ``run_dir`` to ``output`` (``.gif`` or ``.mp4``) and return its path.
 
     ``fps`` frames per second of video; a frame every ``every`` logged steps (raised to keep at most
     :data:`MAX_FRAMES` frames); ``window_m`` [m] the view's width; ``start_s``/``end_s`` [s] the simulated
     time window (default: the ego's whole presence). The output and options are checked before the run
     folder is read; InputError names the problem (an ``.mp4`` without ffmpeg suggests ``.gif``). The file
-    appears only once complete.
+    appears only once complete. ``progress``: a line on stderr every tenth of the frames.
     """
     target = Path(output)
     _check_options(fps, every, window_m)
     writer = _output_writer(target, fps)
     data = _load(run_dir, every=every, window_m=window_m, start_s=start_s, end_s=end_s)
     ego, events, frames = data.ego, data.events, data.frames
+    line = ProgressLine(f"animate {target.name}", len(frames), "frames", max(1, len(frames) // PROGRESS_LINES)) \
+        if progress else None
 
     figure = Figure(figsize=FIGURE_SIZE_IN, dpi=DPI)
     FigureCanvasAgg(figure)
@@ -395,7 +401,7 @@ def render(run_dir: str | Path, output: str | Path, *, fps: int = 10, every: int
     partial = target.with_name(f".{target.stem}.partial{target.suffix}")
     try:
         with writer.saving(figure, str(partial), DPI):
-            for frame in frames:
+            for number, frame in enumerate(frames, 1):
                 row = frame.ego_row
                 first, last = np.searchsorted(data.neighbour_steps, data.ego_steps[row], side="left"), \
                     np.searchsorted(data.neighbour_steps, data.ego_steps[row], side="right")
@@ -410,6 +416,10 @@ def render(run_dir: str | Path, output: str | Path, *, fps: int = 10, every: int
                 title.set_text(f"{events.scenario} | {events.planner} | seed {events.seed}    "
                                f"t = {frame.time_s:.1f} s   {states[row]}   {speeds[row]:.1f} m/s")
                 writer.grab_frame()
+                if line is not None:
+                    line.update(number)
+            if line is not None:
+                line.note(f"encoding {len(frames)} frames into {target.suffix[1:]}")
         os.replace(partial, target)
     finally:
         partial.unlink(missing_ok=True)

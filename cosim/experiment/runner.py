@@ -36,6 +36,7 @@ from cosim.control import EgoController
 from cosim.errors import InputError, SimulationError
 from cosim.experiment.gui_view import GuiView
 from cosim.experiment.observer import SumoDrivenEgo, neighbour_rows
+from cosim.experiment.progress import ProgressLine
 from cosim.experiment.run_summary import FREE_SPEED_COLUMN, RUN_FILE, RunEvents, mark_summary_code, summarise_run
 from cosim.experiment.scenario import EGO_ID, Scenario, load_scenario
 from cosim.experiment.sumo_options import fcd_options, parse_sumo_args, ssm_options, sumo_arg_options
@@ -138,6 +139,7 @@ class _Run:
         self.teleported_before_mission = False  # a teleport may put the ego where its mission ends
         self.speed_samples: list[float] = []
         self.sumo_command: list[str] = []  # known once the SUMO inputs are written
+        self.progress: ProgressLine | None = None
 
     def resolved(self) -> dict[str, Any]:
         """Every effective setting of the run (``resolved.json``): the spec, the scenario file's tables with
@@ -210,6 +212,8 @@ class _Run:
             kernel.step()
             scheduler.step(kernel.api)
             self._book(kernel)
+            if self.progress is not None:
+                self.progress.update(kernel.time_s)
             if self.ego_present and EGO_ID not in kernel.vehicle_ids():
                 raise SimulationError(f"the ego left the network at t = {kernel.time_s:.1f} s without arriving "
                                       "(removed by SUMO or TraCI)")
@@ -344,11 +348,16 @@ def spec_key(spec: RunSpec) -> str:
     return run_key(spec, _scenario_inputs(spec.scenario)[0])
 
 
-def run(spec: RunSpec, out_dir: str | Path, *, key: str | None = None) -> RunResult:
+PROGRESS_LINES = 10  # about this many progress lines per run (cosim run), at least PROGRESS_MIN_S apart
+PROGRESS_MIN_S = 5.0  # [s] simulated
+
+
+def run(spec: RunSpec, out_dir: str | Path, *, key: str | None = None, progress: bool = False) -> RunResult:
     """Run ``spec`` and write ``ego_steps.parquet``, ``neighbour_steps.parquet``, ``run.json`` and
     ``summary.json`` into ``out_dir`` (SUMO's inputs and outputs in ``out_dir/sumo``). ``key`` (the sweep's,
     or by default :func:`spec_key`) is written into ``resolved.json`` and, with the scenario, planner,
     config, density and seed, into every row of the per-step tables (``cosim.schema.RUN_ID_COLUMNS``).
+    ``progress``: a line on stderr every tenth of the simulated time (at least every 5 simulated seconds).
 
     Bad input (unknown scenario, missing files, routes over edges that do not exist, a negative density)
     raises InputError before SUMO starts. A failure during the run (SUMO error, ego not inserted, planner
@@ -358,6 +367,10 @@ def run(spec: RunSpec, out_dir: str | Path, *, key: str | None = None) -> RunRes
     folder = Path(out_dir)
     scenario = load_scenario(spec.scenario)
     state = _Run(spec, scenario, folder, spec_key(spec) if key is None else key)
+    if progress:
+        duration = state.events.duration_s
+        state.progress = ProgressLine(f"{scenario.name} {spec.planner} seed {spec.seed}", duration, "s simulated",
+                                      max(PROGRESS_MIN_S, duration / PROGRESS_LINES))
     folder.mkdir(parents=True, exist_ok=True)
     write_json(folder / RESOLVED_FILE, state.resolved())
     kernel = LibsumoKernel(backend="traci" if spec.gui else spec.backend, gui=spec.gui)  # type: ignore[arg-type]
