@@ -6,19 +6,20 @@ placed along the ego's lane path at the ego's speed. Its colour is the plan's pr
 (green: at least T_safe + the acceptance margin, yellow: at least T_safe, red: below). The ego is
 highlighted; vehicles laterally overlapping the ego (its leaders and followers in every lane its body
 occupies) are highlighted in their own colour. The view follows the ego. Only the traci backend with
-sumo-gui supports this; SUMO's pause/step buttons work as usual (traci waits while the GUI is paused).
+sumo-gui supports this (the kernel's ``gui_*`` methods, ``cosim.sumo.kernel.RunKernel``); SUMO's pause/step buttons work as usual (traci waits while the GUI is paused).
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any, Sequence
+from typing import Sequence
 
 from cosim.control import EgoController
-from cosim.sumo.kernel import NeighbourState
+from cosim.sumo.kernel import NeighbourState, RunKernel
 
 POLYGON_ID = "cosim_plan"
-VIEW_ID = "View #0"
+FOLLOW_ZOOM = 1200.0  # [%] sumo-gui zoom while following the ego
+EGO_HIGHLIGHT_M, NEIGHBOUR_HIGHLIGHT_M = 4.0, 3.0  # [m] highlight ring radii
 GREEN, YELLOW, RED = (0, 200, 0, 255), (200, 200, 0, 255), (230, 0, 0, 255)  # none is a vType colour or
 #                                                                         SUMO's blinker amber
 EGO_HIGHLIGHT = (255, 0, 255, 255)
@@ -34,9 +35,9 @@ def plan_colour(min_ttc_s: float, t_safe_s: float, margin_s: float) -> tuple[int
 
 
 class GuiView:
-    """Draws into a running sumo-gui through the kernel's traci module (module docstring)."""
+    """Draws into a running sumo-gui through the kernel's drawing methods (module docstring)."""
 
-    def __init__(self, kernel: Any, ego_id: str) -> None:
+    def __init__(self, kernel: RunKernel, ego_id: str) -> None:
         self.kernel, self.ego_id = kernel, ego_id
         self._tracking = False
         self._has_polygon = False
@@ -44,36 +45,31 @@ class GuiView:
 
     def update(self, controller: EgoController | None, neighbours: Sequence[NeighbourState]) -> None:
         """Redraw for this step; ``controller`` None (the ``sumo`` baseline): no plan to draw."""
-        api = self.kernel.api
+        kernel = self.kernel
         if not self._tracking:
-            api.gui.trackVehicle(VIEW_ID, self.ego_id)
-            api.gui.setZoom(VIEW_ID, 1200.0)
-            api.vehicle.highlight(self.ego_id, EGO_HIGHLIGHT, 4.0)
+            kernel.gui_follow(self.ego_id, FOLLOW_ZOOM)
+            kernel.gui_highlight(self.ego_id, EGO_HIGHLIGHT, EGO_HIGHLIGHT_M)
             self._tracking = True
         ahead, lateral, min_ttc = controller.plan_preview() if controller is not None else ([], [], math.inf)
         if len(ahead) >= 2:
-            shape = self.kernel.path_points(self.ego_id, ahead, lateral)
+            shape = kernel.path_points(self.ego_id, ahead, lateral)
             p = controller.parameters
-            colour = plan_colour(min_ttc, p.planner.t_safe_s, p.accept_margin_s)
-            if self._has_polygon:
-                api.polygon.setShape(POLYGON_ID, shape)
-                api.polygon.setColor(POLYGON_ID, colour)
-            else:
-                api.polygon.add(POLYGON_ID, shape, colour, fill=False, layer=PLAN_LAYER, lineWidth=PLAN_LINE_WIDTH_M)
-                self._has_polygon = True
+            kernel.gui_polyline(POLYGON_ID, shape, plan_colour(min_ttc, p.planner.t_safe_s, p.accept_margin_s),
+                                layer=PLAN_LAYER, line_width_m=PLAN_LINE_WIDTH_M)
+            self._has_polygon = True
         elif self._has_polygon:
-            api.polygon.remove(POLYGON_ID)
+            kernel.gui_polyline(POLYGON_ID, None)
             self._has_polygon = False
-        ego = self.kernel.ego_state(self.ego_id)
+        ego = kernel.ego_state(self.ego_id)
         overlapping = {n.vehicle_id for n in neighbours
                        if abs(n.rel_d_m) < 0.5 * (ego.width_m + n.width_m) and abs(n.rel_s_m) < 80.0}
         for vehicle_id in overlapping - self._highlighted:
-            api.vehicle.highlight(vehicle_id, NEIGHBOUR_HIGHLIGHT, 3.0)
+            kernel.gui_highlight(vehicle_id, NEIGHBOUR_HIGHLIGHT, NEIGHBOUR_HIGHLIGHT_M)
         self._highlighted = overlapping
 
     def screenshot(self, path: str) -> None:
         """Save the GUI view to ``path`` (PNG) at the end of the current step."""
-        self.kernel.api.gui.screenshot(VIEW_ID, path)
+        self.kernel.gui_screenshot(path)
 
 
 __all__ = ["GuiView", "POLYGON_ID", "plan_colour"]

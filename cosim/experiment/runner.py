@@ -48,7 +48,7 @@ from cosim.planning import PLANNERS
 from cosim.schema import EGO_STEP_COLUMNS, NEIGHBOUR_STEP_COLUMNS, RUN_ID_COLUMNS
 from cosim.sumo.demand import (VTYPES_FILE, VTYPES_FILE_NAME, RunInputs, SpeedScheduler,
                                run_without_ego, write_run_inputs)
-from cosim.sumo.kernel import RunOptions
+from cosim.sumo.kernel import RunKernel, RunOptions
 from cosim.sumo.libsumo_kernel import LibsumoKernel
 from cosim.sumo.netbuild import read_detector_counts, write_detectors
 from cosim.sumo.sumocfg import REPLAY_FILE, count_demand, redirect_outputs, write_replay_config
@@ -155,7 +155,7 @@ class _Run:
                 "sumo_command": self.sumo_command, "settings": scenario}
 
     # --- the loop ------------------------------------------------------------------------------------------
-    def execute(self, kernel: LibsumoKernel) -> None:
+    def execute(self, kernel: RunKernel) -> None:
         run, events = self.scenario.settings.run, self.events
         if self.scenario.demand_source == "sumocfg":
             inputs, extra = self._sumocfg_inputs()
@@ -210,7 +210,7 @@ class _Run:
                     if abs(now - shot) < 0.5 * kernel.step_length_s:
                         view.screenshot(str((self.out_dir / f"gui_{shot:g}s.png").resolve()))
             kernel.step()
-            scheduler.step(kernel.api)
+            kernel.apply_speed_schedules(scheduler)
             self._book(kernel)
             if self.progress is not None:
                 self.progress.update(kernel.time_s)
@@ -272,13 +272,13 @@ class _Run:
         counts = read_detector_counts(inputs.detector_output, begin_s=events.warmup_s, count="nVehEntered")
         return outcome.throughput_veh_h(sum(counts.values()), events.duration_s - events.warmup_s)
 
-    def _insert(self, kernel: LibsumoKernel, vehicles, controlled: bool) -> None:
+    def _insert(self, kernel: RunKernel, vehicles, controlled: bool) -> None:
         for vehicle in vehicles:
             type_id = "ego_sumo" if vehicle.id == EGO_ID and not controlled else vehicle.type
             kernel.add_vehicle(vehicle.id, vehicle.route, type_id=type_id, depart_lane_index=vehicle.depart_lane,
                                depart_pos_m=vehicle.depart_pos_m, depart_speed_m_s=vehicle.depart_speed_m_s)
 
-    def _book(self, kernel: LibsumoKernel) -> None:
+    def _book(self, kernel: RunKernel) -> None:
         events = self.events
         for vehicle_id in kernel.departed_ids():
             if vehicle_id == EGO_ID:

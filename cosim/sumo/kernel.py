@@ -32,7 +32,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping, Protocol, Sequence, runtime_checkable
+from typing import Any, Mapping, Protocol, Sequence, runtime_checkable
 
 from cosim.sumo.constants import LATERAL_RESOLUTION_M, STEP_LENGTH_S
 
@@ -214,6 +214,43 @@ class SimulationKernel(Protocol):
 
     def close(self) -> None:
         """End the simulation; safe to call twice."""
+
+
+@runtime_checkable
+class RunKernel(SimulationKernel, Protocol):
+    """What a closed-loop run (``cosim.experiment.runner``) needs beyond :class:`SimulationKernel`: the SUMO
+    command line, scripted vehicles, the HDV speed schedules, and drawing into sumo-gui
+    (``cosim.experiment.gui_view``). :class:`cosim.sumo.libsumo_kernel.LibsumoKernel` implements it; nothing
+    outside ``cosim/sumo`` touches the libsumo/traci module itself. Colours are RGBA 0-255."""
+
+    def command_line(self, run: RunOptions) -> list[str]:
+        """The SUMO command line :meth:`start` runs for ``run`` (recorded in the run folder)."""
+
+    def configure_vehicle(self, vehicle_id: str, *, max_speed_m_s: float | None = None,
+                          keep_lane: bool = False) -> None:
+        """A scripted (non-ego) vehicle: cap its speed [m/s]; with ``keep_lane`` it never changes lanes."""
+
+    def apply_speed_schedules(self, scheduler: Any) -> int:
+        """Run one step of a ``cosim.sumo.demand.SpeedScheduler`` (after :meth:`step`): command the scheduled
+        HDVs' speeds for the next step; returns how many were commanded."""
+
+    def path_points(self, ego_id: str, ahead_m: Sequence[float], lateral_m: Sequence[float]) -> list[tuple[float, float]]:
+        """Network points (x, y) [m] ``ahead_m`` ahead along the ego's lane path, ``lateral_m`` to its left."""
+
+    def gui_follow(self, vehicle_id: str, zoom: float) -> None:
+        """sumo-gui's view tracks ``vehicle_id`` at ``zoom`` [%]."""
+
+    def gui_highlight(self, vehicle_id: str, colour: tuple[int, int, int, int], size_m: float) -> None:
+        """Draw a ring of ``colour`` and radius ``size_m`` [m] around a vehicle in sumo-gui."""
+
+    def gui_polyline(self, polyline_id: str, shape: Sequence[tuple[float, float]] | None,
+                     colour: tuple[int, int, int, int] = (0, 0, 0, 255), *, layer: int = 0,
+                     line_width_m: float = 1.0) -> None:
+        """Draw (or redraw) the open polyline ``polyline_id`` through ``shape`` [m] in sumo-gui; ``None``
+        removes it (nothing happens when it is not drawn)."""
+
+    def gui_screenshot(self, path: str) -> None:
+        """Save sumo-gui's view to ``path`` (PNG) at the end of the current step."""
 
 
 def lane_centre_offset(widths: Sequence[float], from_index: int, to_index: int) -> float:

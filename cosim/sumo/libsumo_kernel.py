@@ -55,6 +55,7 @@ from cosim.sumo.netbuild import find_sumo_binary
 
 Backend = Literal["libsumo", "traci"]
 NeighbourQuery = Literal["context", "scan"]
+GUI_VIEW_ID = "View #0"  # sumo-gui's first (only) view
 CONTEXT_MARGIN_M = 30.0  # [m] extra subscription radius: covers front-bumper vs centre distances (trucks)
 LATERAL_TOLERANCE_M = 1e-6  # [m] a lateral command below this is "hold the lane"
 HOLD_DEAD_BAND_M = 1e-4  # [m] SUMO does not execute a changeSublane below about this; such a command is sent
@@ -134,6 +135,7 @@ class LibsumoKernel:
         self._loop_counts: dict[str, int] = {}
         self._max_speed_lat: dict[str, float] = {}  # ego id -> maxSpeedLat [m/s] set by take_over
         self._asking: set[str] = set()  # egos asking SUMO for a discretionary change (ask_for_gap)
+        self._polylines: set[str] = set()  # gui_polyline ids drawn
 
     # --- lifecycle -----------------------------------------------------------------------------------------
     def command_line(self, run: RunOptions) -> list[str]:
@@ -329,9 +331,56 @@ class LibsumoKernel:
 
     @property
     def api(self) -> Any:
-        """The libsumo (or traci) module of the running simulation, for per-step helpers such as
-        ``cosim.sumo.demand.SpeedScheduler`` that act on HDVs, not on the ego."""
+        """The libsumo (or traci) module of the running simulation. For ``cosim/sumo`` and for tests that
+        inject faults only: the rest of cosim goes through this kernel's methods (``RunKernel``)."""
         return self._require()
+
+    @_sumo_errors
+    def apply_speed_schedules(self, scheduler: Any) -> int:
+        """One step of a ``cosim.sumo.demand.SpeedScheduler`` (call after :meth:`step`)."""
+        return int(scheduler.step(self._require()))
+
+    # --- drawing into sumo-gui (cosim run --gui) -------------------------------------------------------------
+    def _gui_api(self) -> Any:
+        if not self._gui:
+            raise SimulationError("drawing needs sumo-gui (LibsumoKernel(backend='traci', gui=True))")
+        return self._require()
+
+    @_sumo_errors
+    def gui_follow(self, vehicle_id: str, zoom: float) -> None:
+        """sumo-gui's view tracks ``vehicle_id`` at ``zoom`` [%]."""
+        api = self._gui_api()
+        api.gui.trackVehicle(GUI_VIEW_ID, vehicle_id)
+        api.gui.setZoom(GUI_VIEW_ID, float(zoom))
+
+    @_sumo_errors
+    def gui_highlight(self, vehicle_id: str, colour: tuple[int, int, int, int], size_m: float) -> None:
+        """A ring of ``colour`` and radius ``size_m`` [m] around a vehicle."""
+        self._gui_api().vehicle.highlight(vehicle_id, tuple(colour), float(size_m))
+
+    @_sumo_errors
+    def gui_polyline(self, polyline_id: str, shape: Sequence[tuple[float, float]] | None,
+                     colour: tuple[int, int, int, int] = (0, 0, 0, 255), *, layer: int = 0,
+                     line_width_m: float = 1.0) -> None:
+        """Draw or redraw the open polyline ``polyline_id`` through ``shape`` [m]; ``None`` removes it."""
+        polygon = self._gui_api().polygon
+        if shape is None:
+            if polyline_id in self._polylines:
+                polygon.remove(polyline_id)
+                self._polylines.discard(polyline_id)
+            return
+        points = [(float(x), float(y)) for x, y in shape]
+        if polyline_id in self._polylines:
+            polygon.setShape(polyline_id, points)
+            polygon.setColor(polyline_id, tuple(colour))
+        else:
+            polygon.add(polyline_id, points, tuple(colour), fill=False, layer=int(layer), lineWidth=float(line_width_m))
+            self._polylines.add(polyline_id)
+
+    @_sumo_errors
+    def gui_screenshot(self, path: str) -> None:
+        """Save the view to ``path`` (PNG) at the end of the current step."""
+        self._gui_api().gui.screenshot(GUI_VIEW_ID, str(path))
 
     @_sumo_errors
     def traffic_state(self) -> tuple[int, float]:
