@@ -13,9 +13,10 @@ from pathlib import Path
 
 import pandas as pd
 
+from cosim.schema import RUN_SUMMARY_COLUMNS
+
 from .errors import ReportError
 from .measures import MEASURE_COLUMNS, OPTIONAL_MEASURE_COLUMNS
-from cosim.schema import RUN_SUMMARY_COLUMNS
 
 SUMMARY_FILE_NAMES: tuple[str, ...] = ("summary.parquet", "summary.csv")
 EXTRA_COLUMNS: tuple[str, ...] = ("key", "config")

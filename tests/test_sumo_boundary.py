@@ -86,10 +86,10 @@ class DrawingKernel:
 class Planning:
     """A controller stand-in whose plan preview is set by the test."""
 
-    class parameters:  # noqa: N801 - attribute access as on ControllerParameters
+    class parameters:  # attribute access as on ControllerParameters
         accept_margin_s = 0.5
 
-        class planner:  # noqa: N801
+        class planner:
             t_safe_s = 2.5
 
     def __init__(self) -> None:
