@@ -54,6 +54,8 @@ from cosim.sumo.netbuild import read_detector_counts, write_detectors
 from cosim.sumo.sumocfg import REPLAY_FILE, count_demand, redirect_outputs, write_replay_config
 
 TRAFFIC_SAMPLE_S = 1.0  # [s] sampling interval of the network mean speed
+PROGRESS_LINES = 10  # about this many progress lines per run (cosim run), at least PROGRESS_MIN_S apart
+PROGRESS_MIN_S = 5.0  # [s] simulated
 
 
 def planner_names() -> tuple[str, ...]:
@@ -113,7 +115,7 @@ class RunResult:
 class _Run:
     """State of one run while it steps (see the module docstring)."""
 
-    def __init__(self, spec: RunSpec, scenario: Scenario, out_dir: Path, key: str) -> None:
+    def __init__(self, spec: RunSpec, scenario: Scenario, out_dir: Path, key: str, *, progress: bool = False) -> None:
         self.spec, self.scenario, self.out_dir, self.key = spec, scenario, out_dir, key
         settings = scenario.settings
         duration = spec.duration_s if spec.duration_s is not None else settings.run.duration_s
@@ -139,7 +141,8 @@ class _Run:
         self.teleported_before_mission = False  # a teleport may put the ego where its mission ends
         self.speed_samples: list[float] = []
         self.sumo_command: list[str] = []  # known once the SUMO inputs are written
-        self.progress: ProgressLine | None = None
+        self.progress = ProgressLine(f"{scenario.name} {spec.planner} seed {spec.seed}", duration, "s simulated",
+                                     max(PROGRESS_MIN_S, duration / PROGRESS_LINES)) if progress else None
 
     def resolved(self) -> dict[str, Any]:
         """Every effective setting of the run (``resolved.json``): the spec, the scenario file's tables with
@@ -348,10 +351,6 @@ def spec_key(spec: RunSpec) -> str:
     return run_key(spec, _scenario_inputs(spec.scenario)[0])
 
 
-PROGRESS_LINES = 10  # about this many progress lines per run (cosim run), at least PROGRESS_MIN_S apart
-PROGRESS_MIN_S = 5.0  # [s] simulated
-
-
 def run(spec: RunSpec, out_dir: str | Path, *, key: str | None = None, progress: bool = False) -> RunResult:
     """Run ``spec`` and write ``ego_steps.parquet``, ``neighbour_steps.parquet``, ``run.json`` and
     ``summary.json`` into ``out_dir`` (SUMO's inputs and outputs in ``out_dir/sumo``). ``key`` (the sweep's,
@@ -366,11 +365,7 @@ def run(spec: RunSpec, out_dir: str | Path, *, key: str | None = None, progress:
     """
     folder = Path(out_dir)
     scenario = load_scenario(spec.scenario)
-    state = _Run(spec, scenario, folder, spec_key(spec) if key is None else key)
-    if progress:
-        duration = state.events.duration_s
-        state.progress = ProgressLine(f"{scenario.name} {spec.planner} seed {spec.seed}", duration, "s simulated",
-                                      max(PROGRESS_MIN_S, duration / PROGRESS_LINES))
+    state = _Run(spec, scenario, folder, spec_key(spec) if key is None else key, progress=progress)
     folder.mkdir(parents=True, exist_ok=True)
     write_json(folder / RESOLVED_FILE, state.resolved())
     kernel = LibsumoKernel(backend="traci" if spec.gui else spec.backend, gui=spec.gui)  # type: ignore[arg-type]
