@@ -17,30 +17,30 @@ from __future__ import annotations
 
 import base64
 import html
-import json
-import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict
 from pathlib import Path
 
 import pandas as pd
 from matplotlib.figure import Figure
 
-from analysis import figures, page, traces
-from analysis.adequacy import adequacy_table
-from analysis.errors import ReportError
-from analysis.failures import failure_summary, failure_table
-from analysis.findings import findings
-from analysis.headline import headline
-from analysis.load import load_results, require_measures, require_planner
-from analysis.measures import DEFAULT_MEASURES, axis_label
-from analysis.methods import FIGURE_CAPTIONS, methods_html
-from analysis.outcome import outcome_table
-from analysis.paired import paired_comparisons
-from analysis.stats import SummaryOptions, summarize_cells
-from analysis.summary_table import outcome_html
+from cosim.jsonio import json_ready, json_text
 
-__all__ = ["DEFAULT_MEASURES", "build_report", "json_value", "records"]
+from . import figures, page, traces
+from .adequacy import adequacy_table
+from .errors import ReportError
+from .failures import failure_summary, failure_table
+from .findings import findings
+from .headline import headline
+from .load import load_results, require_measures, require_planner
+from .measures import DEFAULT_MEASURES, axis_label
+from .methods import FIGURE_CAPTIONS, methods_html
+from .outcome import outcome_table
+from .paired import paired_comparisons
+from .stats import SummaryOptions, summarize_cells
+from .summary_table import outcome_html
+
+__all__ = ["DEFAULT_MEASURES", "build_report", "records"]
 
 _CELL_COLUMNS_SHOWN = (
     "scenario", "density_veh_h_lane", "planner", "config", "note", "n_runs", "n_failed", "n", "n_capped",
@@ -64,21 +64,9 @@ _SECTIONS = (
 )
 
 
-def json_value(value: object) -> object:
-    """A table value as JSON: NaN -> None, +-inf -> "inf"/"-inf", numpy scalars -> Python scalars."""
-    if hasattr(value, "item"):
-        value = value.item()  # type: ignore[union-attr]
-    if isinstance(value, float):
-        if math.isnan(value):
-            return None
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-    return value
-
-
 def records(frame: pd.DataFrame) -> list[dict[str, object]]:
-    """Rows of a table as JSON-ready dictionaries."""
-    return [{column: json_value(value) for column, value in row.items()} for row in frame.to_dict("records")]
+    """Rows of a table as JSON-ready dictionaries (:func:`cosim.jsonio.json_ready`)."""
+    return [json_ready(row) for row in frame.to_dict("records")]
 
 
 def _image(title: str, figure: Figure) -> str:
@@ -89,12 +77,15 @@ def _image(title: str, figure: Figure) -> str:
             f'src="data:image/png;base64,{encoded}">')
 
 
-def _figures_html(cells: pd.DataFrame, runs: pd.DataFrame, results_dir: Path) -> tuple[str, dict[str, object]]:
+def _figures_html(cells: pd.DataFrame, runs: pd.DataFrame, results_dir: Path,
+                  progress: Callable[[str], None]) -> tuple[str, dict[str, object]]:
     """The Figures section and, per scenario, the example runs it shows (for summary.json)."""
     colours = figures.planner_colours(runs["planner"])
     parts = []
     examples: dict[str, object] = {}
-    for scenario in sorted(runs["scenario"].unique()):
+    scenarios = sorted(runs["scenario"].unique())
+    for number, scenario in enumerate(scenarios, 1):
+        progress(f"figures of scenario {scenario} ({number}/{len(scenarios)})")
         parts.append(f"<h3>Scenario {html.escape(scenario)}</h3>")
         scenario_cells = cells[cells["scenario"] == scenario]
         scenario_runs = runs[runs["scenario"] == scenario]
@@ -130,12 +121,15 @@ def build_report(
     baseline: str,
     measures: Sequence[str] = DEFAULT_MEASURES,
     options: SummaryOptions = SummaryOptions(),
+    progress: Callable[[str], None] | None = None,
 ) -> Path:
     """Write the report of a results folder and return the path of the HTML file.
 
     Raises :class:`ReportError` for bad input (see :mod:`analysis.load`). The tables go to
-    :func:`side_files_folder`.
+    :func:`side_files_folder`. ``progress`` receives a line as each stage starts (``cosim report`` prints
+    them on stderr).
     """
+    progress = progress or (lambda _: None)
     results = load_results(results_dir)
     require_planner(results, baseline)
     requested = require_measures(measures)
@@ -146,13 +140,17 @@ def build_report(
 
     runs = results.runs
     summary_measures = tuple(dict.fromkeys((*requested, *figures.FIGURE_MEASURES)))
+    progress(f"statistics of {len(runs)} runs ({len(summary_measures)} measures, {options.n_resamples} bootstrap "
+             "resamples per cell)")
     cells = summarize_cells(runs, summary_measures, options)
+    progress(f"paired comparisons and outcomes against {baseline}")
     paired = paired_comparisons(runs, requested, baseline, options.confidence_level)
     outcome = outcome_table(runs, baseline, confidence_level=options.confidence_level)
     answers = headline(outcome)
     failures = failure_table(runs, results.source.parent, out_path.parent)  # links relative to the HTML file
     sentences = findings(cells[cells["measure"].isin(requested)], paired, results.failed, len(runs), runs=runs)
-    figures_html, examples = _figures_html(cells, runs, results.source.parent)
+    figures_html, examples = _figures_html(cells, runs, results.source.parent, progress)
+    progress(f"writing {out_path} and its tables")
 
     cells.to_csv(out_dir / "summary.csv", index=False)
     paired.to_csv(out_dir / "paired.csv", index=False)
@@ -164,7 +162,7 @@ def build_report(
         "headline": answers, "findings": sentences, "outcome": records(outcome), "cells": records(cells),
         "paired": records(paired), "failed_runs": records(failures), "example_runs": examples,
     }
-    (out_dir / "summary.json").write_text(json.dumps(document, indent=1, allow_nan=False), encoding="utf-8")
+    (out_dir / "summary.json").write_text(json_text(document, indent=1), encoding="utf-8")
 
     body = _body(results.source, runs, failures, baseline, requested, cells, paired, outcome, answers, sentences,
                  options, figures_html)

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import math
 import os
 import sys
@@ -35,6 +34,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from cosim.errors import CosimError, InputError
+from cosim.jsonio import json_text
 
 TABLE_COLUMNS = ("planner", "max_lat_jerk_m_s3", "rms_lat_jerk_m_s3", "max_lat_acc_m_s2", "max_curvature_1_m",
                  "min_ttc_s", "ttc_violations", "min_distance_m", "duration_s", "solve_ms", "iterations")
@@ -45,16 +45,6 @@ class ArgumentParser(argparse.ArgumentParser):
 
     def error(self, message: str) -> None:  # type: ignore[override]
         raise InputError(f"{message} (see '{self.prog} --help')")
-
-
-def _json_safe(value: Any) -> Any:
-    if isinstance(value, float) and not math.isfinite(value):
-        return None if math.isnan(value) else ("inf" if value > 0 else "-inf")
-    if isinstance(value, dict):
-        return {k: _json_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_json_safe(v) for v in value]
-    return value
 
 
 def _format(value: Any) -> str:
@@ -100,9 +90,9 @@ def command_plan(args: argparse.Namespace) -> int:
             write_figures(case, results, out)
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-        (out / "plan.json").write_text(json.dumps(_json_safe(rows), indent=2) + "\n")
+        (out / "plan.json").write_text(json_text(rows))
     if args.json:
-        print(json.dumps(_json_safe(rows), indent=2))
+        print(json_text(rows), end="")
     else:
         columns = (("case", "config") if args.case in ("ablation", "lane-change-jerk") else ()) + TABLE_COLUMNS
         print_table(rows, columns)
@@ -139,10 +129,10 @@ def command_run(args: argparse.Namespace) -> int:
     load_scenario(args.scenario)  # bad input fails here, before anything is printed or SUMO starts
     if not args.json:
         print(f"running {args.scenario} with {args.planner} (seed {args.seed}) into {out}/ ...", file=sys.stderr)
-    result = run(spec, out)
+    result = run(spec, out, progress=True)
     summary = result.summary
     if args.json:
-        print(json.dumps(_json_safe(summary), indent=2))
+        print(json_text(summary), end="")
     else:
         width = max(map(len, RUN_SUMMARY_SHOWN))
         for name in RUN_SUMMARY_SHOWN:
@@ -159,7 +149,7 @@ def command_measures(args: argparse.Namespace) -> int:
 
     summary, differences = recompute(args.run_dir)
     if args.json:
-        print(json.dumps(_json_safe(summary), indent=2))
+        print(json_text(summary), end="")
     else:
         width = max(map(len, summary))
         for name, value in summary.items():
@@ -177,7 +167,7 @@ def command_animate(args: argparse.Namespace) -> int:
     from cosim.experiment.animate import render
 
     path = render(args.run_dir, args.output, fps=args.fps, every=args.every, window_m=args.window_m,
-                  start_s=args.start_s, end_s=args.end_s)
+                  start_s=args.start_s, end_s=args.end_s, progress=True)
     print(f"animation written to {path}")
     return 0
 
@@ -253,11 +243,12 @@ def version_line() -> str:
 
 
 def command_report(args: argparse.Namespace) -> int:
-    from analysis.errors import ReportError
-    from analysis.report import build_report
+    from cosim.analysis.errors import ReportError
+    from cosim.analysis.report import build_report
 
-    from analysis.load import load_results
-    from analysis.report import DEFAULT_MEASURES
+    from cosim.analysis.load import load_results
+    from cosim.analysis.report import DEFAULT_MEASURES
+    from cosim.experiment.progress import stderr_notes
 
     try:
         baseline = args.baseline
@@ -266,10 +257,10 @@ def command_report(args: argparse.Namespace) -> int:
             baseline = "quintic" if "quintic" in planners else planners[0]
         output = Path(args.output) if args.output else Path(args.results_dir) / "report" / "report.html"
         path = build_report(Path(args.results_dir), output, baseline=baseline,
-                            measures=args.measures or DEFAULT_MEASURES)
+                            measures=args.measures or DEFAULT_MEASURES, progress=stderr_notes("report"))
     except ReportError as exc:
         raise InputError(str(exc)) from None
-    from analysis.report import side_files_folder
+    from cosim.analysis.report import side_files_folder
     tables = side_files_folder(Path(path), Path(args.results_dir))
     print(f"report written to {path} (its tables: {tables / 'summary.csv'}, outcome.csv, paired.csv, "
           f"failed_runs.csv, summary.json)")

@@ -9,8 +9,9 @@ step while the ego is in the network logs one ego row and one row per neighbour 
 
 Files: ``resolved.json`` (every effective setting: spec, scenario tables, controller and planner parameters
 after overrides, the SUMO command line), ``sumo/run.sumocfg`` (replays the run's HDV traffic:
-``sumo-gui -c sumo/run.sumocfg``), ``ego_steps.parquet`` (plus the column ``free_speed_m_s``),
-``neighbour_steps.parquet``, ``run.json``
+``sumo-gui -c sumo/run.sumocfg``), ``ego_steps.parquet`` (plus ``cosim.schema.EGO_RUNNER_COLUMNS``),
+``neighbour_steps.parquet`` (both ending in ``cosim.schema.RUN_ID_COLUMNS``: key, scenario, planner, config,
+density, seed), ``run.json``
 (:class:`cosim.experiment.run_summary.RunEvents`) and ``summary.json``, computed from those three by
 :func:`cosim.experiment.run_summary.summarise_run`: safety and comfort by ``cosim.measures.summarise``
 (collisions are those involving the ego); throughput = vehicles counted by the exit E1 loops between
@@ -35,6 +36,7 @@ from cosim.control import EgoController
 from cosim.errors import InputError, SimulationError
 from cosim.experiment.gui_view import GuiView
 from cosim.experiment.observer import SumoDrivenEgo, neighbour_rows
+from cosim.experiment.progress import ProgressLine
 from cosim.experiment.run_summary import FREE_SPEED_COLUMN, RUN_FILE, RunEvents, mark_summary_code, summarise_run
 from cosim.experiment.scenario import EGO_ID, Scenario, load_scenario
 from cosim.experiment.sumo_options import fcd_options, parse_sumo_args, ssm_options, sumo_arg_options
@@ -43,15 +45,17 @@ from cosim.experiment.store import (EGO_STEPS_FILE, NEIGHBOUR_STEPS_FILE, SUMMAR
 from cosim.measures import ego_step_measures, outcome
 from cosim.names import SUMO_PLANNER
 from cosim.planning import PLANNERS
-from cosim.schema import EGO_STEP_COLUMNS, NEIGHBOUR_STEP_COLUMNS
+from cosim.schema import EGO_STEP_COLUMNS, NEIGHBOUR_STEP_COLUMNS, RUN_ID_COLUMNS
 from cosim.sumo.demand import (VTYPES_FILE, VTYPES_FILE_NAME, RunInputs, SpeedScheduler,
                                run_without_ego, write_run_inputs)
-from cosim.sumo.kernel import RunOptions
+from cosim.sumo.kernel import RunKernel, RunOptions
 from cosim.sumo.libsumo_kernel import LibsumoKernel
 from cosim.sumo.netbuild import read_detector_counts, write_detectors
 from cosim.sumo.sumocfg import REPLAY_FILE, count_demand, redirect_outputs, write_replay_config
 
 TRAFFIC_SAMPLE_S = 1.0  # [s] sampling interval of the network mean speed
+PROGRESS_LINES = 10  # about this many progress lines per run (cosim run), at least PROGRESS_MIN_S apart
+PROGRESS_MIN_S = 5.0  # [s] simulated
 
 
 def planner_names() -> tuple[str, ...]:
@@ -111,8 +115,8 @@ class RunResult:
 class _Run:
     """State of one run while it steps (see the module docstring)."""
 
-    def __init__(self, spec: RunSpec, scenario: Scenario, out_dir: Path) -> None:
-        self.spec, self.scenario, self.out_dir = spec, scenario, out_dir
+    def __init__(self, spec: RunSpec, scenario: Scenario, out_dir: Path, key: str, *, progress: bool = False) -> None:
+        self.spec, self.scenario, self.out_dir, self.key = spec, scenario, out_dir, key
         settings = scenario.settings
         duration = spec.duration_s if spec.duration_s is not None else settings.run.duration_s
         if duration <= settings.run.warmup_s:
@@ -137,6 +141,8 @@ class _Run:
         self.teleported_before_mission = False  # a teleport may put the ego where its mission ends
         self.speed_samples: list[float] = []
         self.sumo_command: list[str] = []  # known once the SUMO inputs are written
+        self.progress = ProgressLine(f"{scenario.name} {spec.planner} seed {spec.seed}", duration, "s simulated",
+                                     max(PROGRESS_MIN_S, duration / PROGRESS_LINES)) if progress else None
 
     def resolved(self) -> dict[str, Any]:
         """Every effective setting of the run (``resolved.json``): the spec, the scenario file's tables with
@@ -144,7 +150,7 @@ class _Run:
         settings = self.scenario.settings
         scenario = asdict(replace(settings, controller=self.controller_parameters))
         scenario["run"].update(duration_s=self.events.duration_s, density_veh_h_lane=self.events.density_veh_h_lane)
-        return {"scenario": self.scenario.name, "scenario_file": str(self.scenario.source),
+        return {"key": self.key, "scenario": self.scenario.name, "scenario_file": str(self.scenario.source),
                 "network": str(self.scenario.network), "planner": self.spec.planner, "config": self.spec.config,
                 "seed": self.spec.seed, "density_veh_h_lane": self.events.density_veh_h_lane,
                 "duration_s": self.events.duration_s, "planner_overrides": dict(self.spec.planner_overrides),
@@ -152,7 +158,7 @@ class _Run:
                 "sumo_command": self.sumo_command, "settings": scenario}
 
     # --- the loop ------------------------------------------------------------------------------------------
-    def execute(self, kernel: LibsumoKernel) -> None:
+    def execute(self, kernel: RunKernel) -> None:
         run, events = self.scenario.settings.run, self.events
         if self.scenario.demand_source == "sumocfg":
             inputs, extra = self._sumocfg_inputs()
@@ -207,8 +213,10 @@ class _Run:
                     if abs(now - shot) < 0.5 * kernel.step_length_s:
                         view.screenshot(str((self.out_dir / f"gui_{shot:g}s.png").resolve()))
             kernel.step()
-            scheduler.step(kernel.api)
+            kernel.apply_speed_schedules(scheduler)
             self._book(kernel)
+            if self.progress is not None:
+                self.progress.update(kernel.time_s)
             if self.ego_present and EGO_ID not in kernel.vehicle_ids():
                 raise SimulationError(f"the ego left the network at t = {kernel.time_s:.1f} s without arriving "
                                       "(removed by SUMO or TraCI)")
@@ -267,13 +275,13 @@ class _Run:
         counts = read_detector_counts(inputs.detector_output, begin_s=events.warmup_s, count="nVehEntered")
         return outcome.throughput_veh_h(sum(counts.values()), events.duration_s - events.warmup_s)
 
-    def _insert(self, kernel: LibsumoKernel, vehicles, controlled: bool) -> None:
+    def _insert(self, kernel: RunKernel, vehicles, controlled: bool) -> None:
         for vehicle in vehicles:
             type_id = "ego_sumo" if vehicle.id == EGO_ID and not controlled else vehicle.type
             kernel.add_vehicle(vehicle.id, vehicle.route, type_id=type_id, depart_lane_index=vehicle.depart_lane,
                                depart_pos_m=vehicle.depart_pos_m, depart_speed_m_s=vehicle.depart_speed_m_s)
 
-    def _book(self, kernel: LibsumoKernel) -> None:
+    def _book(self, kernel: RunKernel) -> None:
         events = self.events
         for vehicle_id in kernel.departed_ids():
             if vehicle_id == EGO_ID:
@@ -308,10 +316,20 @@ class _Run:
             order = ego["time_s"].argsort(kind="stable").to_numpy()
             for name in ("min_ttc_s", "min_ttc2d_s", "min_gap_m"):
                 ego.loc[ego.index[order], name] = per_step[name].to_numpy()
-        return ego
+        return self._with_run_id(ego)
 
     def neighbour_table(self) -> pd.DataFrame:
-        return pd.DataFrame(self.neighbour_columns, columns=list(NEIGHBOUR_STEP_COLUMNS))
+        return self._with_run_id(pd.DataFrame(self.neighbour_columns, columns=list(NEIGHBOUR_STEP_COLUMNS)))
+
+    def _with_run_id(self, table: pd.DataFrame) -> pd.DataFrame:
+        """``table`` with ``cosim.schema.RUN_ID_COLUMNS`` (the same on every row) after its own columns."""
+        events = self.events
+        values = (self.key, events.scenario, events.planner, events.config, float(events.density_veh_h_lane),
+                  int(events.seed))
+        dtypes = ("str", "str", "str", "str", "float64", "int64")  # "str": pandas' text dtype, as the other text columns
+        for name, value, dtype in zip(RUN_ID_COLUMNS, values, dtypes):
+            table[name] = pd.Series([value] * len(table), index=table.index, dtype=dtype)
+        return table
 
 
 RESOLVED_FILE = "resolved.json"  # every effective setting of a run, written before SUMO starts
@@ -321,14 +339,24 @@ def read_resolved(run_dir: str | Path) -> dict[str, Any]:
     """A run folder's ``resolved.json`` (InputError naming the file when it is missing or unreadable)."""
     path = Path(run_dir) / RESOLVED_FILE
     try:
-        return read_json(path)
+        return read_json(path, null=None)
     except (OSError, ValueError) as exc:
         raise InputError(f"cannot read the run's resolved settings ({exc})", source=str(path)) from None
 
 
-def run(spec: RunSpec, out_dir: str | Path) -> RunResult:
+def spec_key(spec: RunSpec) -> str:
+    """The key a sweep gives ``spec`` (:func:`cosim.experiment.sweep.run_key`: spec, input files, code, SUMO)."""
+    from cosim.experiment.sweep import _scenario_inputs, run_key
+
+    return run_key(spec, _scenario_inputs(spec.scenario)[0])
+
+
+def run(spec: RunSpec, out_dir: str | Path, *, key: str | None = None, progress: bool = False) -> RunResult:
     """Run ``spec`` and write ``ego_steps.parquet``, ``neighbour_steps.parquet``, ``run.json`` and
-    ``summary.json`` into ``out_dir`` (SUMO's inputs and outputs in ``out_dir/sumo``).
+    ``summary.json`` into ``out_dir`` (SUMO's inputs and outputs in ``out_dir/sumo``). ``key`` (the sweep's,
+    or by default :func:`spec_key`) is written into ``resolved.json`` and, with the scenario, planner,
+    config, density and seed, into every row of the per-step tables (``cosim.schema.RUN_ID_COLUMNS``).
+    ``progress``: a line on stderr every tenth of the simulated time (at least every 5 simulated seconds).
 
     Bad input (unknown scenario, missing files, routes over edges that do not exist, a negative density)
     raises InputError before SUMO starts. A failure during the run (SUMO error, ego not inserted, planner
@@ -337,7 +365,7 @@ def run(spec: RunSpec, out_dir: str | Path) -> RunResult:
     """
     folder = Path(out_dir)
     scenario = load_scenario(spec.scenario)
-    state = _Run(spec, scenario, folder)
+    state = _Run(spec, scenario, folder, spec_key(spec) if key is None else key, progress=progress)
     folder.mkdir(parents=True, exist_ok=True)
     write_json(folder / RESOLVED_FILE, state.resolved())
     kernel = LibsumoKernel(backend="traci" if spec.gui else spec.backend, gui=spec.gui)  # type: ignore[arg-type]
@@ -367,4 +395,5 @@ def run(spec: RunSpec, out_dir: str | Path) -> RunResult:
     return RunResult(summary, ego, neighbours, folder)
 
 
-__all__ = ["RESOLVED_FILE", "RunResult", "RunSpec", "SUMO_PLANNER", "planner_names", "read_resolved", "run"]
+__all__ = ["RESOLVED_FILE", "RunResult", "RunSpec", "SUMO_PLANNER", "planner_names", "read_resolved", "run",
+           "spec_key"]
