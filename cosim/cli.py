@@ -2,7 +2,8 @@
 
 Commands:
   cosim plan CASE [--planner NAME ...] [--json] [--out DIR] [--ttc-model MODEL]
-      planner-only study on the paper's cases (lane-change-jerk, consecutive, overtaking, ablation)
+      planner-only study on the paper's cases (lane-change-jerk, consecutive, overtaking, half-lane, ablation,
+      intersection-avoidance)
   cosim run SCENARIO [--planner NAME] [--density VEH_H_LANE] [--seed N] [--duration S] [--out DIR] [--gui]
             [--json]
       one closed-loop SUMO run (SCENARIO: ramp, highway, intersection or a scenario .toml file)
@@ -80,6 +81,9 @@ def command_plan(args: argparse.Namespace) -> int:
     from cosim.planning.registry import PLANNERS
     from cosim.planning.study import measure, write_figures
 
+    if args.case == "intersection-avoidance":  # a level study, not a planner comparison (cosim.planning.intersection)
+        from cosim.planning import intersection
+        return intersection.command(args.planner, args.json, Path(args.out) if args.out else None)
     planners = args.planner or list(PLANNERS)
     for name in planners:
         if name not in PLANNERS:
@@ -284,7 +288,7 @@ def build_parser() -> ArgumentParser:
     sub.required = True
 
     plan = sub.add_parser("plan", help="planner-only study on the paper's cases")
-    plan.add_argument("case", help="lane-change-jerk, consecutive, overtaking or ablation")
+    plan.add_argument("case", help="lane-change-jerk, consecutive, overtaking, half-lane, ablation or intersection-avoidance")
     plan.add_argument("--planner", action="append", metavar="NAME",
                       help="planner to run (repeatable; default: all)")
     plan.add_argument("--json", action="store_true", help="print a JSON list, one object per planner")

@@ -103,7 +103,10 @@ def study_cases(name: str) -> list[StudyCase]:
         return [half_lane()]
     if name == "ablation":
         return [builder(config) for builder in (consecutive, overtaking_case) for config in ABLATION]
+    if name == "intersection-avoidance":  # its levels are not StudyCases: cosim.planning.intersection.study
+        raise InputError("intersection-avoidance is a level study: use cosim.planning.intersection.report",
+                         field="case")
     raise InputError(f"unknown case {name!r} (expected one of: {', '.join(CASE_NAMES)})", field="case")
 
 
-CASE_NAMES = ("lane-change-jerk", "consecutive", "overtaking", "half-lane", "ablation")
+CASE_NAMES = ("lane-change-jerk", "consecutive", "overtaking", "half-lane", "ablation", "intersection-avoidance")
