@@ -245,6 +245,42 @@ def named_network_file(settings: ScenarioFile, path: Path) -> Path:
     return (path.parent / settings.network).resolve()
 
 
+_TOP_LEVEL_KEY = r"^(?P<key>name|network)\s*=.*$"
+
+
+def write_derived_scenario(name_or_path: str | Path, target: str | Path, *, network: Path, name: str) -> Path:
+    """Write a copy of a scenario file to ``target`` with its ``network`` replaced by the absolute path of
+    ``network`` (a ``.net.xml``) and its ``name`` by ``name`` (a network variant of a sweep); every other line
+    is kept as written. The copy is read back: its settings equal the original's but for those two keys."""
+    import json
+    import re
+    from dataclasses import replace as replaced
+
+    source = scenario_path(name_or_path)
+    original = read_scenario_file(source)
+    text = source.read_text(encoding="utf-8")
+    first_table = re.search(r"(?m)^\s*\[", text)
+    head, rest = (text[:first_table.start()], text[first_table.start():]) if first_table else (text, "")
+    values = {"name": json.dumps(name), "network": json.dumps(str(Path(network).resolve()))}
+    seen = set()
+
+    def substitute(match: re.Match) -> str:
+        seen.add(match.group("key"))
+        return f"{match.group('key')} = {values[match.group('key')]}"
+
+    head = re.sub(_TOP_LEVEL_KEY, substitute, head, flags=re.MULTILINE)
+    missing = "".join(f"{key} = {values[key]}\n" for key in ("name", "network") if key not in seen)
+    target = Path(target)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    target.write_text(f"# Derived by cosim from {source} (network variant of a sweep)\n{missing}{head}{rest}",
+                      encoding="utf-8")
+    derived = read_scenario_file(target)
+    if replaced(derived, name=original.name, network=original.network) != original:
+        raise InputError("could not derive a network variant of the scenario (its top-level keys are not one per "
+                         "line)", source=str(source))
+    return target
+
+
 def load_scenario(name_or_path: str | Path) -> Scenario:
     """Load and validate a scenario (see the module docstring); InputError names the file and field."""
     path = scenario_path(name_or_path)
@@ -305,4 +341,5 @@ def check_entry_table(scenario: Scenario) -> dict[str, int]:
 
 
 __all__ = ["BUNDLED_SCENARIOS", "EGO_ID", "Scenario", "ScenarioFile", "check_routes", "load_scenario",
-           "check_entry_table", "named_network_file", "read_scenario_file", "scenario_path"]
+           "check_entry_table", "named_network_file", "read_scenario_file", "scenario_path",
+           "write_derived_scenario"]

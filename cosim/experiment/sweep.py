@@ -10,10 +10,20 @@ Experiment file (TOML, validated, unknown keys rejected)::
     duration_s = 120.0                      # optional: overrides every scenario's duration
     [configs.conservative]                  # optional ablation configurations: PlannerParameters overrides
     t_safe_s = 4.5
+    [network]                               # optional network geometry variants (cosim.sumo.variants)
+    acceleration_lane_m = [130.0, 150.0, 170.0]
 
 Every planner runs on the same seeds (common random numbers): the seed fixes the HDV demand and SUMO's
 random numbers, so runs that differ only in the planner are paired. Without ``[configs]`` there is one
 configuration, ``default``. The ``sumo`` planner ignores configurations (it runs once, as ``default``).
+
+``[network]`` makes network geometry a dimension of the grid (docs/experiments.md): every combination of
+its parameters' values (:data:`cosim.sumo.variants.PARAMETERS`) is a variant of each scenario's network,
+built by netconvert from the network's plain sources into ``networks/<scenario>-<digest>/`` of the results
+folder before the first run (reused when already built from the same inputs). A variant's runs are labelled
+with the scenario ``<name>[<parameter>=<value>]`` (so the report groups by it) and carry each parameter as
+a column of the summary table; their key hashes the variant's inputs (sources, values, netconvert options)
+instead of the bundled network file.
 
 Results folder: ``runs/<key>/`` per run (``cosim.experiment.runner.run``'s files), ``summary.parquet`` and
 ``summary.csv`` (one row per run: ``key``, ``config`` and ``cosim.schema.RUN_SUMMARY_COLUMNS``) and
@@ -68,14 +78,17 @@ from cosim.experiment.run_summary import (SUMMARY_CODE_FILE, code_digest, mark_s
                                          summary_fingerprint)
 from cosim.data import bundled_experiment
 from cosim.experiment.runner import SUMO_PLANNER, RunSpec, planner_names
-from cosim.experiment.scenario import load_scenario, named_network_file, read_scenario_file, scenario_path
+from cosim.experiment.scenario import (load_scenario, named_network_file, read_scenario_file, scenario_path,
+                                      write_derived_scenario)
 from cosim.experiment.store import SUMMARY_FILE, read_json, write_json, write_parquet
 from cosim.planning import PlannerParameters
 from cosim.schema import RUN_SUMMARY_COLUMNS
 from cosim.sumo.demand import VTYPES_FILE
 from cosim.sumo.netbuild import net_file
+from cosim.sumo.variants import applicable, build_variant, check_values, source_folder, variant_digest, variant_label
 
 RUNS_FOLDER = "runs"
+NETWORKS_FOLDER = "networks"  # network variants built for the sweep, one folder per variant
 MANIFEST_FILE = "manifest.json"
 DEFAULT_CONFIG = "default"
 GRACE_S = 30.0           # [s] after a first SIGINT/SIGTERM, running runs may take this long to finish
@@ -93,6 +106,7 @@ class ExperimentFile:
     duration_s: float | None = None
     estimated_runtime: str = ""             # free text: how long the full grid takes where
     configs: dict[str, dict[str, Any]] = field(default_factory=dict)
+    network: dict[str, tuple[float, ...]] = field(default_factory=dict)  # network parameter -> values
 
     def __post_init__(self) -> None:
         for name in ("scenarios", "densities_veh_h_lane", "planners"):
@@ -109,6 +123,7 @@ class ExperimentFile:
             raise InputError("expected a positive count or a list of distinct seeds >= 0", field="seeds")
         if self.duration_s is not None and not self.duration_s > 0:
             raise InputError("expected a duration > 0 s", field="duration_s")
+        check_values(self.network)
 
     @property
     def seed_list(self) -> tuple[int, ...]:
@@ -116,12 +131,36 @@ class ExperimentFile:
 
 
 @dataclass(frozen=True)
+class NetworkVariant:
+    """A scenario on a variant of its network: the base scenario reference, the parameter values, the
+    variant's name (``ramp[acceleration_lane_m=130]``) and its input digest
+    (:func:`cosim.sumo.variants.variant_digest`)."""
+
+    base: str
+    network: str
+    values: dict[str, float]
+    name: str
+    digest: str
+
+    @property
+    def folder_name(self) -> str:
+        return f"{self.name.split('[')[0]}-{self.digest[:16]}"
+
+
+@dataclass(frozen=True)
 class PlannedRun:
-    """One cell x seed of the grid: its spec, its key and the labels of its summary row."""
+    """One cell x seed of the grid: its spec, its key and the labels of its summary row; ``variant``: the
+    network variant it runs on (None: the scenario's own network)."""
 
     spec: RunSpec
     key: str
     labels: dict[str, Any]
+    variant: NetworkVariant | None = None
+
+    @property
+    def columns(self) -> dict[str, float]:
+        """Columns the summary row gets beside the run's own summary (the network parameters)."""
+        return dict(self.variant.values) if self.variant is not None else {}
 
 
 @dataclass(frozen=True)
@@ -262,21 +301,80 @@ def load_experiment(path: str | Path, *, seeds: tuple[int, ...] | None = None) -
         if settings.duration_s is not None and settings.duration_s <= warmup_s:
             raise InputError(f"expected a duration above the warm-up of scenario {inputs.name!r} ({warmup_s:g} s),"
                              f" got {settings.duration_s:g}", source=str(source), field="duration_s")
-        scenarios[scenario_name] = inputs
-        for density in settings.densities_veh_h_lane:
-            for planner in settings.planners:
-                for config_name, overrides in configs.items():
-                    if planner == SUMO_PLANNER and config_name != next(iter(configs)):
-                        continue
-                    config = DEFAULT_CONFIG if planner == SUMO_PLANNER else config_name
-                    for seed in settings.seed_list:
-                        spec = RunSpec(reference, planner=planner, density_veh_h_lane=density, seed=seed,
-                                       duration_s=settings.duration_s, config=config,
-                                       planner_overrides={} if planner == SUMO_PLANNER else dict(overrides))
-                        labels = {"scenario": inputs.name, "planner": planner, "config": config,
-                                  "density_veh_h_lane": float(density), "seed": seed}
-                        runs.append(PlannedRun(spec, run_key(spec, inputs), labels))
+        for variant, variant_inputs in _variants(settings, reference, inputs, source):
+            scenarios[variant.name if variant is not None else scenario_name] = variant_inputs
+            runs += _grid(settings, configs, reference, variant_inputs, variant)
     return Experiment(settings.name or source.stem, source, settings, tuple(runs), scenarios)
+
+
+def _variants(settings: ExperimentFile, reference: str, inputs: ScenarioInputs, source: Path
+              ) -> list[tuple[NetworkVariant | None, ScenarioInputs]]:
+    """The network variants of one scenario (every combination of the ``[network]`` values, parameters in
+    name order) with their inputs; ``[(None, inputs)]`` without a ``[network]`` table."""
+    if not settings.network:
+        return [(None, inputs)]
+    scenario = load_scenario(reference)
+    for name in settings.network:
+        why = ("its network is a .sumocfg" if scenario.sumo_config is not None
+               else applicable(scenario.network, name))
+        if why is not None:
+            raise InputError(f"scenario {inputs.name!r} cannot vary {name}: {why}", source=str(source),
+                             field=f"network.{name}")
+    folder = source_folder(scenario.network)
+    names = sorted(settings.network)
+    combinations: list[dict[str, float]] = [{}]
+    for name in names:
+        combinations = [{**values, name: float(value)} for values in combinations for value in settings.network[name]]
+    found = []
+    for values in combinations:
+        digest = variant_digest(folder, values)
+        name = f"{inputs.name}[{variant_label(values)}]"
+        variant = NetworkVariant(reference, str(scenario.network), values, name, digest)
+        found.append((variant, replace(inputs, name=name, network_sha256=digest)))
+    return found
+
+
+def _grid(settings: ExperimentFile, configs: dict[str, dict[str, Any]], reference: str, inputs: ScenarioInputs,
+          variant: NetworkVariant | None) -> list[PlannedRun]:
+    """The runs of one scenario (or network variant): density x planner x configuration x seed."""
+    runs = []
+    for density in settings.densities_veh_h_lane:
+        for planner in settings.planners:
+            for config_name, overrides in configs.items():
+                if planner == SUMO_PLANNER and config_name != next(iter(configs)):
+                    continue
+                config = DEFAULT_CONFIG if planner == SUMO_PLANNER else config_name
+                for seed in settings.seed_list:
+                    spec = RunSpec(reference, planner=planner, density_veh_h_lane=density, seed=seed,
+                                   duration_s=settings.duration_s, config=config,
+                                   planner_overrides={} if planner == SUMO_PLANNER else dict(overrides))
+                    labels = {"scenario": inputs.name, "planner": planner, "config": config,
+                              "density_veh_h_lane": float(density), "seed": seed,
+                              **(variant.values if variant is not None else {})}
+                    runs.append(PlannedRun(spec, run_key(spec, inputs), labels, variant))
+    return runs
+
+
+def materialise_variants(experiment: Experiment, out_dir: str | Path,
+                         runs: list[PlannedRun] | None = None) -> dict[str, RunSpec]:
+    """Build the network variants of ``runs`` (default: every run) into ``out_dir/networks/`` and write
+    each one's derived scenario file there; returns run key -> the spec to execute (its scenario the
+    derived file). Runs on their scenario's own network keep their spec."""
+    out = Path(out_dir).resolve()
+    built: dict[str, Path] = {}
+    specs = {}
+    for planned in experiment.runs if runs is None else runs:
+        variant = planned.variant
+        if variant is None:
+            specs[planned.key] = planned.spec
+            continue
+        if variant.name not in built:
+            folder = out / NETWORKS_FOLDER / variant.folder_name
+            network = build_variant(variant.network, variant.values, folder)
+            built[variant.name] = write_derived_scenario(variant.base, folder / "scenario.toml", network=network,
+                                                         name=variant.name)
+        specs[planned.key] = replace(planned.spec, scenario=str(built[variant.name]))
+    return specs
 
 
 def _finished(folder: Path) -> dict[str, Any] | None:
@@ -331,7 +429,7 @@ def resummarise(experiment: Experiment, out_dir: str | Path,
             continue
         fresh = refresh_summary(folder, done, force=True)
         changed += not _same_summary(fresh, done)
-        rows.append({"key": planned.key, **fresh})
+        rows.append({"key": planned.key, **fresh, **planned.columns})
     table = summary_table(rows)
     write_parquet(out / "summary.parquet", table)
     _write_csv(out / "summary.csv", table)
@@ -467,14 +565,18 @@ def sweep(experiment: Experiment, out_dir: str | Path, *, workers: int = 1, sche
     out = Path(out_dir).resolve()
     started = datetime.now(timezone.utc).isoformat()
     rows: dict[str, dict[str, Any]] = {}
-    tasks = []
+    to_run = []
+    by_key = {planned.key: planned for planned in experiment.runs}
     for planned in experiment.runs:
         folder = out / RUNS_FOLDER / planned.key
         done = _finished(folder)
         if done is not None:
-            rows[planned.key] = {"key": planned.key, **refresh_summary(folder, done)}
+            rows[planned.key] = {"key": planned.key, **refresh_summary(folder, done), **planned.columns}
         else:
-            tasks.append(RunTask(planned.key, str(folder), planned.labels, pickle.dumps(planned.spec)))
+            to_run.append(planned)
+    specs = materialise_variants(experiment, out, to_run)  # network variants are built before any run
+    tasks = [RunTask(planned.key, str(out / RUNS_FOLDER / planned.key), planned.labels,
+                     pickle.dumps(specs[planned.key])) for planned in to_run]
     total, failures = len(experiment.runs), 0
     report = progress or (lambda line: print(line, file=sys.stderr, flush=True))
     executor = make_executor(min(workers, max(1, len(tasks))), scheduler)
@@ -489,7 +591,7 @@ def sweep(experiment: Experiment, out_dir: str | Path, *, workers: int = 1, sche
                 eta_model, pending = EtaModel(), {task.key: task.labels for task in tasks}
                 for count, outcome in enumerate(executor.run(tasks, retries=retries, timeout_s=timeout_s),
                                                 start=1):
-                    rows[outcome.row["key"]] = outcome.row
+                    rows[outcome.row["key"]] = {**outcome.row, **by_key[outcome.row["key"]].columns}
                     failures += outcome.row.get("status") != "ok"
                     elapsed = time.perf_counter() - clock
                     labels = pending.pop(outcome.row["key"], outcome.row)
@@ -498,7 +600,7 @@ def sweep(experiment: Experiment, out_dir: str | Path, *, workers: int = 1, sche
                                           eta_model.eta_s(pending.values(), elapsed)))
         for task in tasks:  # a run that wrote its summary just as it was abandoned is finished all the same
             if task.key not in rows and (done := _finished(Path(task.folder))) is not None:
-                rows[task.key] = {"key": task.key, **done}
+                rows[task.key] = {"key": task.key, **done, **by_key[task.key].columns}
         table = summary_table([rows[key] for key in experiment.keys if key in rows])
         interrupted = None
         if signals.signal_number is not None and len(rows) < total:
@@ -526,11 +628,15 @@ def manifest(experiment: Experiment, started: str, *, interrupted: dict[str, Any
             "experiment": str(experiment.source), "experiment_sha256": _file_hash(experiment.source),
             "runs": len(experiment.runs),
             "scenarios": {name: asdict(inputs) for name, inputs in experiment.scenarios.items()},
+            "network_variants": {planned.variant.name: {"values": planned.variant.values,
+                                                        "digest": planned.variant.digest,
+                                                        "folder": f"{NETWORKS_FOLDER}/{planned.variant.folder_name}"}
+                                 for planned in experiment.runs if planned.variant is not None},
             "versions": {package: _version(package) for package in
                          ("cosim", "eclipse-sumo", "libsumo", "numpy", "scipy", "cvxpy", "pandas", "distributed")},
             "python": sys.version.split()[0], "sweep": sweep_options, "started": started,
             "finished": datetime.now(timezone.utc).isoformat()}
 
 
-__all__ = ["GRACE_S", "Experiment", "ExperimentFile", "PlannedRun", "ScenarioInputs", "SweepInterrupted",
+__all__ = ["GRACE_S", "Experiment", "ExperimentFile", "NetworkVariant", "PlannedRun", "materialise_variants", "ScenarioInputs", "SweepInterrupted",
            "load_experiment", "run_key", "summary_table", "sweep"]

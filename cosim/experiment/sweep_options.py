@@ -12,7 +12,7 @@ from typing import Iterable
 
 from cosim.errors import InputError
 from cosim.experiment.sumo_options import parse_sumo_args
-from cosim.experiment.sweep import Experiment, PlannedRun, run_key
+from cosim.experiment.sweep import Experiment, run_key
 
 
 def with_sumo_options(experiment: Experiment, *, sumo_args: Iterable[str] = (), fcd: bool = False) -> Experiment:
@@ -28,7 +28,7 @@ def with_sumo_options(experiment: Experiment, *, sumo_args: Iterable[str] = (), 
         if inputs is None:
             raise InputError(f"scenario {planned.labels['scenario']!r} has no recorded inputs", field="scenarios")
         spec = replace(planned.spec, sumo_args=planned.spec.sumo_args + extra, fcd=planned.spec.fcd or fcd)
-        runs.append(PlannedRun(spec, run_key(spec, inputs), planned.labels))
+        runs.append(replace(planned, spec=spec, key=run_key(spec, inputs)))
     return replace(experiment, runs=tuple(runs))
 
 
