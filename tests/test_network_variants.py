@@ -11,7 +11,7 @@ import pytest
 from cosim.cli import main
 from cosim.errors import InputError
 from cosim.experiment.store import read_json
-from cosim.experiment.sweep import MANIFEST_FILE, NETWORKS_FOLDER, RUNS_FOLDER, load_experiment, sweep
+from cosim.experiment.sweep import MANIFEST_FILE, NETWORKS_FOLDER, RUNS_FOLDER, load_experiment, resummarise, sweep
 from cosim.experiment.sweep_options import with_sumo_options
 from cosim.sumo.netbuild import net_file
 from cosim.sumo.variants import build_variant
@@ -112,6 +112,7 @@ def test_tiny_geometry_sweep_runs_three_variants_carries_the_column_and_reports_
     assert sorted(manifest["network_variants"]) == table["scenario"].tolist()
     again = sweep(load_experiment(path), out, workers=1, progress=lambda _: None)  # resumed: nothing reruns
     assert again["acceleration_lane_m"].tolist() == lengths and again["key"].tolist() == table["key"].tolist()
+    assert resummarise(load_experiment(path), out, progress=lambda _: None)["acceleration_lane_m"].tolist() == lengths
     # the report groups by the variant like by a scenario: a mission-success figure per length
     assert main(["report", str(out), "-o", str(tmp_path / "report.html")]) == 0
     html = (tmp_path / "report.html").read_text()
