@@ -65,7 +65,8 @@ def test_a_value_json_cannot_hold_is_an_error_not_a_non_standard_file() -> None:
 
 
 # json.dumps uses that write no cosim output file or stdout (quoting, hashing, the browser's protocol)
-NOT_OUTPUT = {"cosim/experiment/authoring.py", "cosim/experiment/sweep.py", "analysis/browser.py"}
+NOT_OUTPUT = {"cosim/experiment/authoring.py", "cosim/experiment/scenario.py",  # TOML strings
+              "cosim/experiment/sweep.py", "analysis/browser.py"}
 
 
 def test_every_json_output_goes_through_the_one_writer() -> None:

@@ -369,20 +369,11 @@ def check_planners(names: list[str] | None) -> None:
 
 def command(planner_names: list[str] | None, as_json: bool, out_dir: Path | None) -> int:
     """``cosim plan intersection-avoidance [--planner NAME ...] [--json] [--out DIR]``."""
-    import json
+    from cosim.jsonio import json_text
 
     check_planners(planner_names)
     document, paths = report(planner_names)
-    def finite(value: object) -> object:  # JSON has no infinity: "inf", as the other plan cases print it
-        if isinstance(value, float) and not math.isfinite(value):
-            return None if math.isnan(value) else ("inf" if value > 0 else "-inf")
-        if isinstance(value, dict):
-            return {key: finite(item) for key, item in value.items()}
-        if isinstance(value, (list, tuple)):
-            return [finite(item) for item in value]
-        return value
-
-    text = json.dumps(finite(document), indent=2)
+    text = json_text(document).rstrip("\n")
     if out_dir is not None:
         write_figure(paths, out_dir)
         (out_dir / "plan.json").write_text(text + "\n")
