@@ -37,12 +37,14 @@ def test_emergency_brake_episodes() -> None:
         *[("b", k, -7.0, dist) for k, dist in enumerate([50.0, 150.0, 50.0])],
         # vehicle c: absent from the table at step 2 (out of perception range) -> two episodes
         ("c", 0, -5.0, 30.0), ("c", 1, -5.0, 30.0), ("c", 3, -5.0, 30.0),
-        # vehicle d: exactly -4.5 m/s2 is not below the threshold; e: exactly 100 m counts (one episode)
-        ("d", 0, -4.5, 10.0), ("d", 1, -4.5, 10.0), ("e", 4, -5.0, 100.0),
+        # vehicle d: exactly -4.5 m/s2 is not below the threshold, nor SUMO's rounding of it
+        # (-4.500000000000002, a driver braking at its own decel of 4.5); f: 4.51 m/s2 is;
+        # e: exactly 100 m counts (one episode)
+        ("d", 0, -4.5, 10.0), ("d", 1, -4.500000000000002, 10.0), ("e", 4, -5.0, 100.0), ("f", 0, -4.51, 10.0),
     ]
     order = np.random.default_rng(3).permutation(len(rows))  # row order must not matter
     vid, step, acc, dist = (np.array(col) for col in zip(*[rows[i] for i in order]))
     assert emergency_brake_episodes(vid, step.astype(int), acc.astype(float), dist.astype(float),
-                                    decel_m_s2=4.5, radius_m=100.0) == 7
+                                    decel_m_s2=4.5, radius_m=100.0) == 8
     assert emergency_brake_episodes(np.array([], dtype=object), np.array([], dtype=int), np.array([]),
                                     np.array([]), decel_m_s2=4.5, radius_m=100.0) == 0

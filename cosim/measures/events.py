@@ -39,19 +39,24 @@ def own_collision_pairs(ego_id: str, vehicle_id: np.ndarray,
     return {(ego_id, str(v)) for v in pd.unique(np.asarray(vehicle_id)[np.asarray(footprint_overlap, bool)])}
 
 
+DECEL_TOLERANCE_M_S2 = 1e-6  # [m/s2] rounding of SUMO's reported accelerations, see emergency_brake_episodes
+
+
 def emergency_brake_episodes(vehicle_id: np.ndarray, step: np.ndarray, accel_m_s2: np.ndarray,
                              distance_m: np.ndarray, *, decel_m_s2: float, radius_m: float) -> int:
     """Number of distinct (vehicle, episode) in which a neighbour brakes harder than ``decel_m_s2``.
 
-    A row is hard braking when ``accel_m_s2 < -decel_m_s2`` and ``distance_m <= radius_m`` (centre
-    distance to the ego [m]). An episode is a maximal run of such rows of one vehicle at consecutive
+    A row is hard braking when ``accel_m_s2 < -(decel_m_s2 + DECEL_TOLERANCE_M_S2)`` and ``distance_m <=
+    radius_m`` (centre distance to the ego [m]); the tolerance keeps a driver braking at exactly its own
+    decel of 4.5 m/s2, which SUMO reports as -4.500000000000002, from counting as braking harder than that. An episode is a maximal run of such rows of one vehicle at consecutive
     steps; a step without such a row (braking eased, or the vehicle out of range) ends it.
     """
     if len(vehicle_id) == 0:
         return 0
     codes, _ = pd.factorize(np.asarray(vehicle_id))
     step = np.asarray(step, dtype=np.int64)
-    braking = (np.asarray(accel_m_s2, float) < -decel_m_s2) & (np.asarray(distance_m, float) <= radius_m)
+    braking = (np.asarray(accel_m_s2, float) < -(decel_m_s2 + DECEL_TOLERANCE_M_S2)) \
+        & (np.asarray(distance_m, float) <= radius_m)
     order = np.lexsort((step, codes))
     codes, step, braking = codes[order], step[order], braking[order]
     continues = np.zeros(codes.shape, dtype=bool)
