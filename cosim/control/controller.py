@@ -56,6 +56,7 @@ from cosim.sumo.kernel import NeighbourState, SimulationKernel, VehicleState, la
 
 RECENTRE_TOLERANCE_M = 0.05  # [m] without a plan, an ego further than this from its lane centre re-centres
 CREEP_SPEED_M_S = 1.0  # [m/s] below this a running lateral plan is paused ("hold")
+LATE_STOP_FACTOR = 1.5  # [-] a lane-end stop needing more than this x stop_decel_m_s2 is moved to the lane end
 LANE_END_CHANGE_MARGIN_M = 1.0  # [m] during a manoeuvre at a lane end the ego may drive to this short of it
 DURATION_STEP_S = 0.25  # [s] a bounded manoeuvre's duration grows in these steps until it keeps the bounds
 MAX_DURATION_STEPS = 40  # at most 10 s longer than the nominal
@@ -191,6 +192,35 @@ def quintic_peaks(distance_m: float, speed_m_s: float, acceleration_m_s2: float,
     acc = a + 6 * c3 * u + 12 * c4 * u ** 2 + 20 * c5 * u ** 3
     jerk = 6 * c3 + 24 * c4 * u + 60 * c5 * u ** 2
     return float(np.max(np.abs(jerk))), float(np.max(np.abs(acc)))
+
+
+def exit_deceleration(speed_m_s: float, room_m: float, inside_s: float) -> float:
+    """Constant deceleration [m/s2] (>= 0) with which an ego at ``speed_m_s`` [m/s] covers at most ``room_m``
+    [m] (to the exit point of an ending lane) in the ``inside_s`` [s] its plan needs to have the body in the
+    target lane; when it would stop before that time, the deceleration that stops it within the room."""
+    v = max(speed_m_s, 0.0)
+    if inside_s <= 0.0 or v * inside_s <= room_m:
+        return 0.0
+    if room_m <= 0.0:
+        return math.inf
+    if 2.0 * room_m / inside_s >= v:
+        return 2.0 * (v * inside_s - room_m) / inside_s ** 2
+    return v * v / (2.0 * room_m)
+
+
+def exit_speed_cap(speed_m_s: float, room_m: float, inside_s: float, stop_decel_m_s2: float, dt: float) -> float:
+    """Speed cap [m/s] for the next step of a change out of an ending lane ``room_m`` [m] before its exit
+    point whose body is inside the target lane after ``inside_s`` [s] of plan time: room / inside (below
+    creep speed the plan's clock runs at v / v_creep, so that time is a distance and the cap holds at any
+    speed; above it the ego brakes towards it at :func:`exit_deceleration` instead of in one step:
+    measured, a resumed change 7.6 m before its exit point cut 4.74 -> 2.54 m/s in one step), and never
+    faster than lets it brake at ``stop_decel_m_s2`` to creep speed in time for a creep over the rest (a
+    replan may lengthen the inside time; this keeps the braking for it comfortable)."""
+    before_creep = room_m - CREEP_SPEED_M_S * inside_s
+    braking_cap = math.sqrt(CREEP_SPEED_M_S ** 2 + 2.0 * stop_decel_m_s2 * max(before_creep, 0.0))
+    if speed_m_s > CREEP_SPEED_M_S and room_m > 0.0:
+        return min(max(speed_m_s - exit_deceleration(speed_m_s, room_m, inside_s) * dt, 0.0), braking_cap)
+    return min(room_m / inside_s, braking_cap)
 
 
 def check_times(start_s: float, end_s: float, step_s: float) -> np.ndarray:
@@ -459,6 +489,15 @@ class EgoController:
         a change out of an ending lane at (almost) rest."""
         p, plan = self.parameters, self._plan
         longitudinal = self._longitudinal(vehicle)
+        if math.isfinite(lane_end) and lane_end - longitudinal.lane_end_margin_m \
+                < vehicle.speed_m_s ** 2 / (2.0 * LATE_STOP_FACTOR * longitudinal.stop_decel_m_s2):
+            # too late to stop ``lane_end_margin_m`` short of the end at LATE_STOP_FACTOR x the stop
+            # deceleration (a change out of the lane lifted that stop, then was aborted; the normal approach
+            # brakes at the stop deceleration from where it is needed): the stop moves to
+            # LANE_END_CHANGE_MARGIN_M short of the end instead of to a point behind the ego (measured:
+            # 2.75 -> 0 m/s in one step, 27 m/s2)
+            longitudinal = replace(longitudinal, lane_end_margin_m=min(longitudinal.lane_end_margin_m,
+                                                                       LANE_END_CHANGE_MARGIN_M))
         changing_out = plan is not None and not plan.aborting and math.isfinite(plan.exit_by_m)
         inside = plan.inside_time_s(now, self._inside_tolerance(vehicle)) if changing_out else 0.0
         changing_out = changing_out and inside > 1e-9  # until the body is inside the target lane
@@ -470,11 +509,7 @@ class EgoController:
             # until the body is inside); below creep speed the plan's clock runs at v / v_creep, so there
             # that time is a distance, and the cap holds at any speed. The stop at the lane end is lifted.
             room = plan.exit_by_m - vehicle.distance_m
-            # ... and so that it can brake at ``stop_decel_m_s2`` to creep speed in time for a creep over
-            # the rest (a replan may lengthen the inside time; this keeps the braking for it comfortable)
-            before_creep = room - CREEP_SPEED_M_S * inside
-            braking_cap = math.sqrt(CREEP_SPEED_M_S ** 2 + 2.0 * longitudinal.stop_decel_m_s2 * max(before_creep, 0.0))
-            inside_cap = min(room / inside, braking_cap)
+            inside_cap = exit_speed_cap(vehicle.speed_m_s, room, inside, longitudinal.stop_decel_m_s2, dt)
             stop = math.inf
         cap = alignment_acceleration(self.gap_choice, vehicle.speed_m_s, p.gaps) if waiting else math.inf
         speed = next_speed(vehicle.speed_m_s, neighbours, vehicle.length_m, vehicle.width_m, longitudinal,
@@ -533,6 +568,19 @@ class EgoController:
         desired = min(p.longitudinal.desired_speed_m_s,
                       p.speed_limit_factor * self.kernel.speed_limit_m_s(vehicle.vehicle_id))
         return replace(p.longitudinal, desired_speed_m_s=desired)
+
+    def _exit_too_short(self, vehicle: VehicleState, trajectory: Trajectory, target_d: float, room_m: float) -> bool:
+        """Whether a change out of an ending lane, ``room_m`` [m] before its exit point, would need braking
+        harder than ``stop_decel_m_s2`` this step to keep to :func:`exit_speed_cap` (above creep speed;
+        measured: a change resumed 4.9 m before the exit point at 5.6 m/s cut the speed at 8 m/s2)."""
+        if not math.isfinite(room_m) or vehicle.speed_m_s <= CREEP_SPEED_M_S:
+            return False
+        inside = inside_time_s(trajectory, 0.0, target_d, self._inside_tolerance(vehicle))
+        if inside <= 0.0:
+            return False
+        stop_decel, dt = self._longitudinal_now.stop_decel_m_s2, self.kernel.step_length_s
+        cap = exit_speed_cap(vehicle.speed_m_s, room_m, inside, stop_decel, dt)
+        return cap < vehicle.speed_m_s - stop_decel * dt - 1e-9
 
     def _inside_tolerance(self, vehicle: VehicleState) -> float:
         """[m] offset from a lane's centre within which the ego's body is inside the lane (half the lane
@@ -681,7 +729,8 @@ class EgoController:
         except PlanningError:
             self.state = "keep"
             return False, True
-        if not self._acceptable(vehicle, obstacles, ttc, target_d, widths[next_lane]):
+        if not self._acceptable(vehicle, obstacles, ttc, target_d, widths[next_lane]) \
+                or self._exit_too_short(vehicle, trajectory, target_d, room):
             self.state = "yield"
             return False, False
         exit_by = vehicle.distance_m + lane_ends[reference] - LANE_END_CHANGE_MARGIN_M if lane_ending else math.inf
@@ -716,7 +765,8 @@ class EgoController:
         except PlanningError:
             return False, True
         lane_width = widths[min(plan.reference_lane_index, len(widths) - 1)]
-        if not self._acceptable(vehicle, obstacles, ttc, given_up, lane_width):
+        if not self._acceptable(vehicle, obstacles, ttc, given_up, lane_width) \
+                or self._exit_too_short(vehicle, trajectory, given_up, room):
             return False, False
         exit_by = math.inf
         if lane_ending:
