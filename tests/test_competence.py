@@ -532,3 +532,45 @@ def test_a_car_beyond_the_target_lane_is_no_leader_while_the_plan_stops_short_of
     assert controller.mission_success and not seen
     assert np.min(np.diff(speeds)) / DT_S >= -2.0   # [m/s2] comfortable
     assert any(row["planner_state"] == "lane_change" for row in controller.rows)
+
+
+def test_exit_deceleration_and_speed_cap_closed_forms() -> None:
+    """exit_deceleration: covering ``room`` in ``inside`` s from v at constant deceleration a is
+    v T - a T^2 / 2 = room; when that would stop the ego first (v - a T < 0), the stop within the room,
+    a = v^2 / (2 room). exit_speed_cap: one step of that deceleration, never above the braking cap."""
+    from cosim.control.controller import exit_deceleration, exit_speed_cap
+    assert exit_deceleration(5.0, 20.0, 3.0) == 0.0                    # 15 m in 3 s fits
+    a = exit_deceleration(5.62, 4.91, 1.22)
+    assert 5.62 * 1.22 - 0.5 * a * 1.22 ** 2 == pytest.approx(4.91)     # covers exactly the room
+    assert exit_deceleration(6.0, 4.0, 3.0) == pytest.approx(36.0 / 8.0)  # stops within 4 m
+    assert exit_deceleration(6.0, 0.0, 3.0) == math.inf
+    cap = exit_speed_cap(5.62, 4.91, 1.22, 3.0, DT_S)
+    braking = math.sqrt(CREEP_SPEED_M_S ** 2 + 2.0 * 3.0 * (4.91 - CREEP_SPEED_M_S * 1.22))
+    assert cap == pytest.approx(min(5.62 - a * DT_S, braking))
+    assert exit_speed_cap(0.5, 2.0, 4.0, 3.0, DT_S) == pytest.approx(0.5)  # creep: room / inside
+
+
+def test_an_ego_inside_the_lane_end_margin_stops_short_of_the_end_without_a_violent_stop() -> None:
+    """Measured (ramp 1200 veh/h/lane, seed 8): an aborted change out of the acceleration lane left the ego
+    inside the 10 m stop margin at 2.75 m/s; the stop point was behind it, so the speed went to 0 in one step
+    (27 m/s2, a 62 m/s3 lateral jerk as the lateral motion froze). Too late for the margin, the stop moves to
+    LANE_END_CHANGE_MARGIN_M before the end (from 3 m/s, 5 m before the end, the stop is 4 m ahead). A car
+    alongside in lane 1 keeps the ego from changing."""
+    lane_end = 300.0
+    kernel = road(lane_end_m=((0, lane_end),))
+    add(kernel, "ego", 0, lane_end - 5.0, 3.0)
+    add(kernel, "beside", 1, lane_end - 4.0, 3.0)
+    kernel.step()
+    controller = EgoController(kernel, "quintic", controller_parameters(25.0), MergeMission("ego", edge_id="road"))
+
+    def keep_beside(k: FakeKernel, _t: float) -> None:   # it stays alongside, so the ego cannot change
+        k.set_ego_speed("beside", k.ego_state("ego").speed_m_s)
+
+    drive(controller, kernel, 6.0, keep_beside)
+    speeds = np.array([float(row["speed_m_s"]) for row in controller.rows])
+    fronts = np.array([float(row["lane_pos_m"]) for row in controller.rows])
+    # within the car's braking (9 m/s2; the last step to the stop point is the one cut the lane-end rule
+    # makes, 0.6 m/s here), where the stop behind the ego was 3 m/s in one step
+    assert np.min(np.diff(speeds)) / DT_S >= -9.0
+    assert speeds[-1] == pytest.approx(0.0, abs=0.05)
+    assert fronts[-1] <= lane_end - LANE_END_CHANGE_MARGIN_M + 0.05
