@@ -28,8 +28,9 @@ def test_counts_are_exactly_density_times_lanes_times_duration(tmp_path: Path) -
     assert demand.demanded_per_entry == {"hw_in": 1200 * 3 * 300 // 3600}  # = 300
     assert len(_vehicles(demand.route_file)) == 300
     demand = generate_demand(DemandSpec("intersection", 360.0, 600.0, seed=1), tmp_path)
-    # 360 veh/h/lane * 600 s = 60 vehicles per lane: main-road entries have 2 lanes, side-road entries 1.
-    assert demand.demanded_per_entry == {"east_in": 120, "west_in": 120, "north_in": 60, "south_in": 60}
+    # 360 veh/h/lane * 600 s = 60 vehicles per lane; every entry has 1 lane (the main road widens to its
+    # left-turn pocket only after the entry edge).
+    assert demand.demanded_per_entry == {"east_in": 60, "west_in": 60, "north_in": 60, "south_in": 60}
 
 
 def test_ramp_share_splits_a_total_set_by_the_mainline_lanes(tmp_path: Path) -> None:

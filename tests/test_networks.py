@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import filecmp
 import math
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
@@ -80,22 +81,51 @@ def test_highway_is_straight_three_lanes() -> None:
     assert [lane for lane, _ in info.exit_lanes] == ["hw_out_0", "hw_out_1", "hw_out_2"]
 
 
-def test_intersection_priority_rule_and_turns() -> None:
+def test_intersection_priority_rule_pockets_and_turns() -> None:
     net = _net("intersection")
     center = net.getNode("center")
     assert center.getType() == "priority"
-    for arm in ("west", "east", "south", "north"):
-        length = net.getEdge(f"{arm}_in").getLength()
-        assert 300.0 <= length <= 400.0
-    # Side road (north/south) yields to everything: its links are minor ("m"); main-road straight is major.
+    for arm in ("south", "north"):
+        assert 380.0 <= net.getEdge(f"{arm}_in").getLength() <= 400.0
+    lanes = {edge.getID(): edge.getLaneNumber() for edge in net.getEdges()}
+    assert lanes == {"west_in": 1, "west_near": 2, "west_out": 1, "east_in": 1, "east_near": 2, "east_out": 1,
+                     "north_in": 1, "north_out": 2, "south_in": 1, "south_out": 2}
+    for arm in ("west", "east"):
+        approach = net.getEdge(f"{arm}_in").getLength() + net.getEdge(f"{arm}_near").getLength()
+        assert 370.0 <= approach <= 400.0
+        assert 180.0 <= net.getEdge(f"{arm}_near").getLength() <= 200.0  # the left-turn pocket
+        # the single approach lane feeds only lane 0: a left-turner enters the pocket by a lane change
+        assert {c.getToLane().getIndex() for c in net.getEdge(f"{arm}_in").getLane(0).getOutgoing()} == {0}
+    # the pocket (lane 1) leads only to the left turn, into lane 1 of the side road; lane 0 never turns left
+    def targets(edge_id: str, lane: int) -> set[tuple[str, int, str]]:
+        return {(c.getToLane().getEdge().getID(), c.getToLane().getIndex(), c.getState())
+                for c in net.getEdge(edge_id).getLane(lane).getOutgoing()}
+    assert targets("west_near", 1) == {("north_out", 1, "m")}   # yields to oncoming traffic
+    assert targets("west_near", 0) == {("east_out", 0, "M"), ("south_out", 0, "M")}
+    assert targets("east_near", 1) == {("south_out", 1, "m")}
+    assert targets("east_near", 0) == {("west_out", 0, "M"), ("north_out", 0, "M")}
+    # Side road (north/south) yields to everything: its links are minor ("m").
     for edge_id in ("north_in", "south_in"):
-        for connections in net.getEdge(edge_id).getOutgoing().values():
-            assert all(c.getState() == "m" for c in connections)
-    straight = net.getEdge("west_in").getOutgoing()[net.getEdge("east_out")]
-    assert {c.getState() for c in straight} == {"M"}
+        assert {state for _, _, state in targets(edge_id, 0)} == {"m"}
     info = read_network("intersection")
     assert len(info.routes) == 12  # 4 entries x 3 exits, no U-turns
     assert all(r.entry.split("_")[0] != r.exit.split("_")[0] for r in info.routes)
+    assert next(r for r in info.routes if r.route_id == "west_in_to_north_out").edges == (
+        "west_in", "west_near", "north_out")
+
+
+def test_intersection_left_turn_yields_only_to_the_opposing_through_movement() -> None:
+    """The left turn (pocket -> lane 1 of the side road) crosses the opposing through lane; the opposing right
+    turn ends in lane 0 of the same side road, so it is no foe (capacity model: cosim.sumo.capacity)."""
+    net = _net("intersection")
+    root = ET.parse(NETWORKS_DIR / "intersection" / "intersection.net.xml").getroot()
+    center = next(j for j in root.iter("junction") if j.get("id") == "center")
+    responses = {int(r.get("index")): r.get("response")[::-1] for r in center.iter("request")}  # bit k: link k
+    by_movement = {(c.getFromLane().getID(), c.getToLane().getID()): c.getJunctionIndex()
+                   for edge in net.getNode("center").getIncoming() for cs in edge.getOutgoing().values() for c in cs}
+    left = by_movement[("west_near_1", "north_out_1")]
+    yields_to = {movement for movement, index in by_movement.items() if responses[left][index] == "1"}
+    assert yields_to == {("east_near_0", "west_out_0")}
 
 
 @pytest.mark.parametrize("name", BUNDLED_NETWORKS)
