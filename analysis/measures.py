@@ -29,8 +29,9 @@ from cosim.schema import (
 
 TTC_CAP_S = 10.0  # [s] upper cap for minimum time-to-collision values (inf = no conflict)
 PET_CAP_S = 5.0  # [s] upper cap for minimum post-encroachment times (inf = no encounter; SSAM's maximum PET)
-OPTIONAL_MEASURE_COLUMNS: tuple[str, ...] = ("min_ttc2d_crossing_s", "min_pet_s")
-"""Measures of newer run tables (crossing and merging conflicts, docs/measures.md); used when present."""
+OPTIONAL_MEASURE_COLUMNS: tuple[str, ...] = ("min_ttc2d_crossing_s", "min_pet_s", "hdv_brakes_caused")
+"""Measures of newer run tables (crossing and merging conflicts, braking the ego causes, docs/measures.md);
+used when present."""
 
 MEASURE_COLUMNS: tuple[str, ...] = (
     SAFETY_SUMMARY_COLUMNS + COMFORT_SUMMARY_COLUMNS + OUTCOME_SUMMARY_COLUMNS + THROUGHPUT_SUMMARY_COLUMNS
@@ -84,7 +85,8 @@ _LABELS: dict[str, str] = {
     "min_gap_m": "min gap",
     "mean_gap_m": "mean gap",
     "collisions": "collisions",
-    "hdv_emergency_brakes": "HDV emergency brakes",
+    "hdv_emergency_brakes": "HDV hard brakes within 100 m",
+    "hdv_brakes_caused": "HDV hard brakes caused",
     "ego_teleports": "ego teleports",
     "max_lat_jerk_m_s3": "peak lateral jerk",
     "rms_lat_jerk_m_s3": "RMS lateral jerk",

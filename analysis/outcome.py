@@ -62,7 +62,8 @@ OUTCOME_MEASURES: tuple[OutcomeMeasure, ...] = (
     OutcomeMeasure("tit_3s_s2", "exposure", "TIT@3s", False),
     OutcomeMeasure("min_ttc_s", "continuous", "min TTC", True, 0.0, TTC_CAP_S),
     OutcomeMeasure("min_pet_s", "continuous", "min PET", True, 0.0, PET_CAP_S),
-    OutcomeMeasure("hdv_emergency_brakes", "exposure", "HDV emergency brakes", False),
+    OutcomeMeasure("hdv_emergency_brakes", "exposure", "HDV hard brakes within 100 m", False),
+    OutcomeMeasure("hdv_brakes_caused", "exposure", "HDV hard brakes caused", False),
     OutcomeMeasure("ego_time_loss_s", "continuous", "ego time loss", False),
     OutcomeMeasure("throughput_veh_h", "continuous", "throughput", True),
 )

@@ -28,7 +28,6 @@ from cosim.jsonio import json_ready, json_text
 
 from . import figures, page, traces
 from .adequacy import adequacy_table
-from .errors import ReportError
 from .failures import failure_summary, failure_table
 from .findings import findings
 from .headline import headline

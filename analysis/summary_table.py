@@ -17,7 +17,7 @@ from .headline import pct, signed, signed2
 from .outcome import MEASURE_BY_COLUMN, OUTCOME_MEASURES, POOLED
 
 _UNIT = {"tet_3s_s": "s", "tit_3s_s2": "s²", "min_ttc_s": "s", "min_pet_s": "s", "ego_time_loss_s": "s", "throughput_veh_h": "veh/h",
-         "hdv_emergency_brakes": ""}
+         "hdv_emergency_brakes": "", "hdv_brakes_caused": ""}
 _HEADERS = {
     "mission_success": "mission success<br><small>runs, % [95% Wilson CI]</small>",
     "collisions": "collisions<br><small>runs with any [Wilson CI]</small>",
@@ -25,7 +25,8 @@ _HEADERS = {
     "tit_3s_s2": "TIT@3s<br><small>runs exposed [CI]; mean if exposed</small>",
     "min_ttc_s": "min TTC (capped 10 s)<br><small>mean [95% t CI]</small>",
     "min_pet_s": "min PET (capped 5 s)<br><small>mean [95% t CI]</small>",
-    "hdv_emergency_brakes": "HDV emergency brakes caused<br><small>runs with any [CI]; mean if any</small>",
+    "hdv_emergency_brakes": "HDV hard brakes within 100 m<br><small>runs with any [CI]; mean if any</small>",
+    "hdv_brakes_caused": "HDV hard brakes caused (the ego their leader)<br><small>runs with any [CI]; mean if any</small>",
     "ego_time_loss_s": "ego time loss<br><small>mean [95% t CI]</small>",
     "throughput_veh_h": "throughput, all lanes<br><small>mean [95% t CI]</small>",
 }
@@ -34,7 +35,7 @@ _HEADERS = {
 TABLES: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("Mission and efficiency", ("mission_success", "ego_time_loss_s", "throughput_veh_h")),
     ("Safety: collisions and rear-end conflicts", ("collisions", "tet_3s_s", "tit_3s_s2", "min_ttc_s")),
-    ("Safety: other drivers' braking and crossing conflicts", ("hdv_emergency_brakes", "min_pet_s")),
+    ("Safety: other drivers' braking and crossing conflicts", ("hdv_brakes_caused", "hdv_emergency_brakes", "min_pet_s")),
 )
 
 

@@ -57,7 +57,7 @@ def _scale(measure: str, density: float) -> tuple[float, float]:
         return 0.05 * load, 0.01
     if measure in ("min_gap_m",):
         return 20.0 / (1 + load), 2.0
-    if measure in ("collisions", "hdv_emergency_brakes", "ego_teleports", "planner_fallbacks"):
+    if measure in ("collisions", "hdv_emergency_brakes", "hdv_brakes_caused", "ego_teleports", "planner_fallbacks"):
         return 0.0, 0.0
     return 5.0 + load, 0.5
 
@@ -102,6 +102,7 @@ def synthetic_runs(spec: SyntheticSpec = SyntheticSpec()) -> pd.DataFrame:
                 row.update(
                     collisions=float(shifts.get("collisions", 0.0)),
                     hdv_emergency_brakes=0.0,
+                    hdv_brakes_caused=0.0,
                     ego_teleports=0.0,
                     planner_fallbacks=0.0,
                     demanded=float(demanded),

@@ -95,6 +95,7 @@ SAFETY_SUMMARY_COLUMNS: tuple[str, ...] = (
 CROSSING_SUMMARY_COLUMNS: tuple[str, ...] = (
     "min_ttc2d_crossing_s",  # minimum TTC_2D over pairs with headings 30 degrees or more apart [s]
     "min_pet_s",             # minimum post-encroachment time of crossing / merging encounters [s]
+    "hdv_brakes_caused",     # hard-braking episodes of HDVs whose leader is the ego while they brake
 )
 COMFORT_SUMMARY_COLUMNS: tuple[str, ...] = (
     "max_lat_jerk_m_s3",

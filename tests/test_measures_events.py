@@ -48,3 +48,21 @@ def test_emergency_brake_episodes() -> None:
                                     decel_m_s2=4.5, radius_m=100.0) == 8
     assert emergency_brake_episodes(np.array([], dtype=object), np.array([], dtype=int), np.array([]),
                                     np.array([]), decel_m_s2=4.5, radius_m=100.0) == 0
+
+
+def test_brakes_caused_count_only_drivers_whose_leader_is_the_ego() -> None:
+    """a: directly behind the ego in its lane, braking at steps 0, 1 and 3 (two episodes); b: behind a in
+    the same lane (its leader is a, not the ego); c: in the next lane (3.2 m to the side); d: ahead of the
+    ego; e: behind a at step 3 only, when a has moved 3.2 m to the side (e's leader is the ego then)."""
+    from cosim.measures.events import brakes_caused_episodes
+    rows = [  # (vehicle, step, accel, rel_s, rel_d)
+        ("a", 0, -6.0, -10.0, 0.0), ("a", 1, -6.0, -10.0, 0.1), ("a", 2, -1.0, -10.0, 0.0), ("a", 3, -6.0, -9.0, 3.2),
+        ("b", 0, -6.0, -20.0, 0.2), ("b", 1, -6.0, -20.0, 0.2),
+        ("c", 0, -6.0, -8.0, 3.2), ("d", 0, -6.0, 10.0, 0.0),
+        ("e", 3, -6.0, -20.0, 0.0),
+    ]
+    vid, step, acc, rel_s, rel_d = (np.array(col) for col in zip(*rows))
+    width = np.full(len(rows), 1.8)
+    count = brakes_caused_episodes(vid, step.astype(int), acc.astype(float), rel_s.astype(float),
+                                   rel_d.astype(float), width, 1.8, decel_m_s2=4.5)
+    assert count == 2   # a's first episode (steps 0-1) and e at step 3; a at step 3 is beside, not behind

@@ -62,3 +62,37 @@ def emergency_brake_episodes(vehicle_id: np.ndarray, step: np.ndarray, accel_m_s
     continues = np.zeros(codes.shape, dtype=bool)
     continues[1:] = (codes[1:] == codes[:-1]) & (step[1:] - step[:-1] <= 1) & braking[:-1]
     return int(np.count_nonzero(braking & ~continues))
+
+
+def ego_led_rows(step: np.ndarray, rel_s_m: np.ndarray, rel_d_m: np.ndarray, width_m: np.ndarray,
+                 ego_width_m: float, rows: np.ndarray) -> np.ndarray:
+    """Which of the neighbour rows ``rows`` (a boolean mask over the table) have the ego as their leader:
+    the neighbour is behind the ego (``rel_s_m < 0``), overlaps it laterally (``|rel_d_m|`` below the half
+    widths' sum) and no other neighbour of the same step lies between the two overlapping it laterally.
+    ``rel_s_m``, ``rel_d_m`` [m] are the ego-frame offsets of each row (front-bumper lateral positions)."""
+    step = np.asarray(step, dtype=np.int64)
+    rel_s, rel_d = np.asarray(rel_s_m, float), np.asarray(rel_d_m, float)
+    width = np.asarray(width_m, float)
+    led = np.asarray(rows, bool) & (rel_s < 0.0) & (np.abs(rel_d) < 0.5 * (width + ego_width_m))
+    by_step: dict[int, np.ndarray] = {}
+    for i in np.flatnonzero(led):
+        same = by_step.get(int(step[i]))
+        if same is None:
+            same = by_step[int(step[i])] = np.flatnonzero(step == step[i])
+        between = same[(rel_s[same] > rel_s[i]) & (rel_s[same] < 0.0)
+                       & (np.abs(rel_d[same] - rel_d[i]) < 0.5 * (width[same] + width[i]))]
+        led[i] = between.size == 0
+    return led
+
+
+def brakes_caused_episodes(vehicle_id: np.ndarray, step: np.ndarray, accel_m_s2: np.ndarray,
+                           rel_s_m: np.ndarray, rel_d_m: np.ndarray, width_m: np.ndarray, ego_width_m: float,
+                           *, decel_m_s2: float) -> int:
+    """Hard-braking episodes (:func:`emergency_brake_episodes`) of HDVs whose leader is the ego while they
+    brake (:func:`ego_led_rows`): the braking the ego causes, unlike the count within a radius, which also
+    holds drivers braking for their own leaders or their own speed schedules."""
+    accel = np.asarray(accel_m_s2, float)
+    hard = accel < -(decel_m_s2 + DECEL_TOLERANCE_M_S2)
+    led = ego_led_rows(step, rel_s_m, rel_d_m, width_m, ego_width_m, hard)
+    return emergency_brake_episodes(np.asarray(vehicle_id)[led], np.asarray(step)[led], accel[led],
+                                    np.zeros(int(led.sum())), decel_m_s2=decel_m_s2, radius_m=0.0)

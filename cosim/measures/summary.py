@@ -16,7 +16,9 @@ DRAC. Summary definitions (columns of ``cosim.schema``):
 * ``min_gap_m``: minimum over laterally overlapping pairs; ``mean_gap_m``: mean over the steps that have
   a laterally overlapping neighbour of that step's minimum gap (both NaN if no step has one).
 * ``collisions``: distinct unordered vehicle pairs from SUMO's reports and our footprint overlaps.
-* ``hdv_emergency_brakes``: :func:`cosim.measures.events.emergency_brake_episodes`.
+* ``hdv_emergency_brakes``: :func:`cosim.measures.events.emergency_brake_episodes` (every HDV within
+  100 m of the ego); ``hdv_brakes_caused``: :func:`cosim.measures.events.brakes_caused_episodes` (only
+  HDVs whose leader is the ego while they brake).
 * ``ego_teleports``: passed through.
 * comfort columns: :mod:`cosim.measures.comfort`.
 """
@@ -30,8 +32,8 @@ import pandas as pd
 
 from cosim.measures.comfort import comfort_summary
 from cosim.measures.encroachment import post_encroachment
-from cosim.measures.events import (CollisionReport, collision_pairs, emergency_brake_episodes,
-                                   own_collision_pairs)
+from cosim.measures.events import (CollisionReport, brakes_caused_episodes, collision_pairs,
+                                   emergency_brake_episodes, own_collision_pairs)
 from cosim.measures.exposure import (per_step_maximum, per_step_minimum, share_below, time_exposed_s,
                                      time_integrated_s2)
 from cosim.measures.pairwise import EGO_INPUT_COLUMNS, NEIGHBOUR_INPUT_COLUMNS, pairwise_arrays
@@ -73,7 +75,8 @@ def _ego_measure_arrays(ego: pd.DataFrame, rows: np.ndarray,
 def _prepare(ego_steps: pd.DataFrame, neighbour_steps: pd.DataFrame, step_length_s: float,
              parameters: MeasureParameters):
     require_columns(ego_steps, EGO_INPUT_COLUMNS + ("route_d_m",), source="ego_steps")
-    require_columns(neighbour_steps, NEIGHBOUR_INPUT_COLUMNS + ("accel_m_s2",), source="neighbour_steps")
+    require_columns(neighbour_steps, NEIGHBOUR_INPUT_COLUMNS + ("accel_m_s2", "rel_s_m", "rel_d_m"),
+                    source="neighbour_steps")
     ego, ego_step = sorted_ego_steps(ego_steps, step_length_s)
     rows, neighbour_step = ego_row_of_neighbours(neighbour_steps, ego_step, step_length_s)
     pairs = pairwise_arrays(ego, rows, neighbour_steps, ttc2d_horizon_s=parameters.ttc2d_horizon_s)
@@ -141,6 +144,11 @@ def summarise(ego_steps: pd.DataFrame, neighbour_steps: pd.DataFrame, *, step_le
         vehicle_id, neighbour_step, neighbour_steps["accel_m_s2"].to_numpy(dtype=float),
         pairs["centre_distance_m"],
         decel_m_s2=parameters.emergency_decel_m_s2, radius_m=parameters.emergency_radius_m)
+    ego_width = float(ego["width_m"].iloc[0]) if len(ego) else 0.0
+    summary["hdv_brakes_caused"] = brakes_caused_episodes(
+        vehicle_id, neighbour_step, neighbour_steps["accel_m_s2"].to_numpy(dtype=float),
+        neighbour_steps["rel_s_m"].to_numpy(dtype=float), neighbour_steps["rel_d_m"].to_numpy(dtype=float),
+        neighbour_steps["width_m"].to_numpy(dtype=float), ego_width, decel_m_s2=parameters.emergency_decel_m_s2)
     summary["ego_teleports"] = int(ego_teleports)
     summary.update(comfort_summary(ego["route_d_m"].to_numpy(dtype=float), ego["x_m"].to_numpy(dtype=float),
                                    ego["y_m"].to_numpy(dtype=float), contiguous_segments(ego_step),
