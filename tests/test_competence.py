@@ -264,13 +264,17 @@ def test_desired_speed_is_the_limit_times_the_factor_and_the_ego_accelerates_lik
 
 def test_idm_with_a_closing_leader_matches_the_formula() -> None:
     """v = 20 m/s, leader 30 m ahead at 15 m/s: s* = s0 + v T + v dv / (2 sqrt(a b)) = 2 + 30 + 100 / (2
-    sqrt(6)) = 52.41 m; a = 3 [1 - (20/27)^4 - (52.41/30)^2] = -7.04 m/s2 (the interaction term alone
-    turns a free-road +2.1 m/s2 into hard braking)."""
-    parameters = LongitudinalParameters(desired_speed_m_s=27.0)
+    sqrt(6)) = 52.41 m; IDM a = 3 [1 - (20/27)^4 - (52.41/30)^2] = -7.04 m/s2 (the interaction term alone
+    turns a free-road +2.1 m/s2 into hard braking); the IIDM (default) at z = s*/s = 1.747 >= 1:
+    a = 3 (1 - z^2) = -6.16 m/s2."""
+    parameters = LongitudinalParameters(desired_speed_m_s=27.0, improved=False)
     desired_gap = 2.0 + 20.0 * 1.5 + 20.0 * 5.0 / (2.0 * math.sqrt(3.0 * 2.0))
     expected = 3.0 * (1.0 - (20.0 / 27.0) ** 4 - (desired_gap / 30.0) ** 2)
     assert idm_acceleration(20.0, [(30.0, 15.0)], parameters) == pytest.approx(expected, abs=1e-12)
     assert expected == pytest.approx(-6.0, abs=1.1)
+    improved = LongitudinalParameters(desired_speed_m_s=27.0)
+    assert idm_acceleration(20.0, [(30.0, 15.0)], improved) == pytest.approx(
+        3.0 * (1.0 - (desired_gap / 30.0) ** 2), abs=1e-12)
 
 
 # --- gap selection -----------------------------------------------------------------------------------------

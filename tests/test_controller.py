@@ -136,12 +136,22 @@ def test_planner_failure_falls_back_to_keeping_the_lane() -> None:
 
 
 def test_idm_equilibrium_gap_and_leaders_in_both_lanes() -> None:
-    p = LongitudinalParameters(desired_speed_m_s=30.0)
+    p = LongitudinalParameters(desired_speed_m_s=30.0, improved=False)
     v = 20.0  # [m/s], leader at the same speed
     desired = p.min_gap_m + v * p.time_headway_s
     equilibrium = desired / math.sqrt(1.0 - (v / p.desired_speed_m_s) ** p.exponent)
     assert idm_acceleration(v, [(equilibrium, v)], p) == pytest.approx(0.0, abs=1e-12)
     assert idm_acceleration(v, [(equilibrium * 0.9, v)], p) < 0 < idm_acceleration(v, [(equilibrium * 1.1, v)], p)
+    # the IIDM (the default): equilibrium exactly at s* = s0 + v T; beyond it a_free (1 - z^(2 a / a_free)),
+    # z = s* / s, so a leader twice s* ahead takes almost nothing off the free acceleration
+    improved = LongitudinalParameters(desired_speed_m_s=30.0)
+    free = improved.max_accel_m_s2 * (1.0 - (v / 30.0) ** improved.exponent)
+    assert idm_acceleration(v, [(desired, v)], improved) == pytest.approx(0.0, abs=1e-12)
+    assert idm_acceleration(v, [(2.0 * desired, v)], improved) == pytest.approx(
+        free * (1.0 - 0.5 ** (2.0 * improved.max_accel_m_s2 / free)), rel=1e-12)
+    assert idm_acceleration(v, [(0.8 * desired, v)], improved) == pytest.approx(
+        improved.max_accel_m_s2 * (1.0 - 1.25 ** 2), rel=1e-12)
+    assert idm_acceleration(v, [], improved) == pytest.approx(free, rel=1e-12)
     # a straddling ego (centre on the lane line) has a leader in each lane; a vehicle two lanes over is none
     kernel = start_kernel(("left", 1, 90.0, 15.0), ("right", 0, 100.0, 15.0), ("far", 2, 80.0, 15.0))
     kernel.take_over("ego")  # 10 m/s lateral: at most 1 m per step, so the 1.6 m shift takes two steps

@@ -1,6 +1,9 @@
-"""Longitudinal control: an IDM-like safe-gap speed controller (Treiber, Hennecke & Helbing 2000).
+"""Longitudinal control: the improved IDM (IIDM, Treiber & Kesting 2013, Traffic Flow Dynamics 11.3.6) as a
+safe-gap speed controller; the original IDM (Treiber, Hennecke & Helbing 2000) with ``improved = False``.
 
-acceleration = a_max [1 - (v / v0)^delta - (s* / s)^2],  s* = s0 + max(0, v T + v dv / (2 sqrt(a_max b)))
+IDM:  acceleration = a_max [1 - (v / v0)^delta - (s* / s)^2],  s* = s0 + max(0, v T + v dv / (2 sqrt(a_max b)))
+IIDM (v <= v0, z = s* / s): a_max (1 - z^2) if z >= 1, else a_free (1 - z^(2 a_max / a_free)),
+      a_free = a_max (1 - (v / v0)^delta): no braking for a leader farther than s*, equilibrium gap s*
 
 with ``s`` the bumper-to-bumper gap to a leader and ``dv = v - v_leader`` the closing speed. The
 interaction term is evaluated for every *leader*: a neighbour whose centre is ahead of the ego's centre
@@ -42,6 +45,8 @@ class LongitudinalParameters:
                                          # diagonally into the next lane (a body cannot move sideways at rest)
     merge_horizon_s: float = 2.0         # [s] a neighbour ahead that will overlap the ego laterally within
                                          # this time (at the present lateral speeds) is a leader already
+    improved: bool = True                # [-] the IIDM (Treiber & Kesting 2013) instead of the IDM: no
+                                         # interaction below s*/s = 1, free-road approach unchanged
 
     def __post_init__(self) -> None:
         if not (self.desired_speed_m_s > 0 and not math.isnan(self.desired_speed_m_s)):
@@ -82,19 +87,42 @@ def leaders(neighbours: Sequence[NeighbourState], ego_length_m: float, ego_width
     return found
 
 
+def _free_acceleration(v: float, p: LongitudinalParameters) -> float:
+    """[m/s2] the free-road term: a_max (1 - (v/v0)^delta) (IIDM above v0: -b (1 - (v0/v)^(a delta / b)))."""
+    v0 = p.desired_speed_m_s
+    if p.improved and v > v0:
+        return -p.comfortable_decel_m_s2 * (1.0 - (v0 / v) ** (p.max_accel_m_s2 * p.exponent / p.comfortable_decel_m_s2))
+    return p.max_accel_m_s2 * (1.0 - (v / v0) ** p.exponent)
+
+
+def _leader_acceleration(v: float, free: float, gap: float, leader_speed: float, p: LongitudinalParameters) -> float:
+    """[m/s2] behind one leader at bumper gap ``gap`` [m]: the IDM, or the IIDM (Treiber & Kesting 2013,
+    Traffic Flow Dynamics, 11.3.6), whose interaction term vanishes where the gap exceeds s* instead of
+    braking from far away (the IDM slowed the ego from 20 to 18.7 m/s behind a car 50 m ahead at its own
+    speed, where SUMO's drivers keep theirs)."""
+    if gap <= 0.0:
+        return -p.max_decel_m_s2
+    root = 2.0 * math.sqrt(p.max_accel_m_s2 * p.comfortable_decel_m_s2)
+    z = (p.min_gap_m + max(0.0, v * p.time_headway_s + v * (v - leader_speed) / root)) / gap
+    if not p.improved:
+        return free - p.max_accel_m_s2 * z * z
+    if v <= p.desired_speed_m_s:
+        if z >= 1.0 or free <= 0.0:
+            return p.max_accel_m_s2 * (1.0 - z * z)
+        return free * (1.0 - z ** (2.0 * p.max_accel_m_s2 / free))
+    return free + p.max_accel_m_s2 * (1.0 - z * z) if z >= 1.0 else free
+
+
 def idm_acceleration(speed_m_s: float, leader_gaps: Sequence[tuple[float, float]],
                      parameters: LongitudinalParameters) -> float:
-    """IDM acceleration [m/s2] at ``speed_m_s`` behind the given (gap [m], leader speed [m/s]) leaders."""
+    """IDM (IIDM when ``improved``) acceleration [m/s2] at ``speed_m_s`` behind the given (gap [m], leader
+    speed [m/s]) leaders: the most restrictive one, clipped to [-max_decel, a_max]."""
     p = parameters
     v = max(0.0, speed_m_s)
-    free = p.max_accel_m_s2 * (1.0 - (v / p.desired_speed_m_s) ** p.exponent)
+    free = _free_acceleration(v, p)
     acceleration = free
-    root = 2.0 * math.sqrt(p.max_accel_m_s2 * p.comfortable_decel_m_s2)
     for gap, leader_speed in leader_gaps:
-        desired_gap = p.min_gap_m + max(0.0, v * p.time_headway_s + v * (v - leader_speed) / root)
-        if gap <= 0.0:
-            return -p.max_decel_m_s2
-        acceleration = min(acceleration, free - p.max_accel_m_s2 * (desired_gap / gap) ** 2)
+        acceleration = min(acceleration, _leader_acceleration(v, free, gap, leader_speed, p))
     return max(-p.max_decel_m_s2, min(p.max_accel_m_s2, acceleration))
 
 
@@ -147,21 +175,15 @@ def follow_rollout(speed_m_s: float, times_s: np.ndarray, ego_d_m: np.ndarray, e
     v[0] = max(0.0, speed_m_s)
     reach = 0.5 * (ego_width_m + np.asarray(others_width_m, dtype=float)) + p.lateral_margin_m
     half_lengths = 0.5 * (ego_length_m + np.asarray(others_length_m, dtype=float))
-    root = 2.0 * math.sqrt(p.max_accel_m_s2 * p.comfortable_decel_m_s2)
     for k in range(len(times) - 1):
-        speed = v[k]
-        acceleration = p.max_accel_m_s2 * (1.0 - (speed / p.desired_speed_m_s) ** p.exponent)
+        speed = float(v[k])
+        leader_gaps = ()
         if len(reach):
             ahead = (others_s_m[:, k] > s[k]) & (np.abs(others_d_m[:, k] - ego_d_m[k]) < reach)
             if ahead.any():
-                gap = others_s_m[ahead, k] - s[k] - half_lengths[ahead]
-                desired = p.min_gap_m + np.maximum(0.0, speed * p.time_headway_s
-                                                   + speed * (speed - others_vs_m_s[ahead, k]) / root)
-                if np.any(gap <= 0.0):
-                    acceleration = -p.max_decel_m_s2
-                else:
-                    acceleration -= p.max_accel_m_s2 * float(np.max((desired / gap) ** 2))
-        acceleration = max(-max_braking_m_s2, min(p.max_accel_m_s2, acceleration))
+                leader_gaps = zip((others_s_m[ahead, k] - s[k] - half_lengths[ahead]).tolist(),
+                                  others_vs_m_s[ahead, k].tolist())
+        acceleration = max(-max_braking_m_s2, min(p.max_accel_m_s2, idm_acceleration(speed, tuple(leader_gaps), p)))
         dt = times[k + 1] - times[k]
         v[k + 1] = min(max(0.0, speed + acceleration * dt), max(max_speed_m_s, v[0]))
         s[k + 1] = s[k] + 0.5 * (speed + v[k + 1]) * dt
