@@ -578,3 +578,31 @@ def test_an_ego_inside_the_lane_end_margin_stops_short_of_the_end_without_a_viol
     assert np.min(np.diff(speeds)) / DT_S >= -9.0
     assert speeds[-1] == pytest.approx(0.0, abs=0.05)
     assert fronts[-1] <= lane_end - LANE_END_CHANGE_MARGIN_M + 0.05
+
+
+def test_at_the_very_end_of_an_ending_lane_the_change_runs_from_rest_at_a_bounded_lateral_speed() -> None:
+    """Measured (ramp 1200 veh/h/lane, seed 8): an abort left the ego 1.1 m before the end of the
+    acceleration lane at rest, 0.92 m towards the main lane, in "hold" to the end of the run: below creep
+    speed the plan's clock runs at v / v_creep, and with no room left to creep the change could never
+    progress. Within AT_END_ROOM_M of the exit point a change out now runs from rest at the constant clock
+    rate that keeps its peak lateral speed at STANDSTILL_LATERAL_SPEED_M_S (a time-stretched plan, as smooth
+    as the plan itself), as SUMO's drivers change lanes there from rest. Here the ego stands at the exit
+    point of lane 0 with lane 1 free: it reaches lane 1 without passing the exit point in lane 0, and drives
+    off with the plan's clock rising at most CLOCK_RATE_ACCEL_M_S2 (the lateral jerk bound holds)."""
+    from cosim.control.controller import STANDSTILL_LATERAL_SPEED_M_S
+    lane_end = 300.0
+    kernel = road(lane_end_m=((0, lane_end),))
+    add(kernel, "ego", 0, lane_end - LANE_END_CHANGE_MARGIN_M, 0.0)
+    kernel.step()
+    controller = EgoController(kernel, "quintic", controller_parameters(25.0), MergeMission("ego", edge_id="road"))
+    drive(controller, kernel, 40.0)
+    assert controller.mission_success
+    offsets = np.array([row["lane_index"] * LANE_WIDTH_M + row["lateral_offset_m"] for row in controller.rows])
+    fronts = np.array([float(row["lane_pos_m"]) for row in controller.rows])
+    lanes = np.array([row["lane_index"] for row in controller.rows])
+    speeds = np.array([float(row["speed_m_s"]) for row in controller.rows])
+    at_rest = speeds[1:] < 1e-9
+    assert at_rest.sum() > 50     # it did move sideways from rest
+    assert np.max(np.abs(np.diff(offsets))[at_rest]) / DT_S <= STANDSTILL_LATERAL_SPEED_M_S * 1.05 + 1e-9
+    assert np.all(fronts[lanes == 0] <= lane_end - LANE_END_CHANGE_MARGIN_M + 1e-9)
+    assert np.max(np.abs(lateral_jerk(controller))) <= 6.0

@@ -57,6 +57,9 @@ from cosim.sumo.kernel import NeighbourState, SimulationKernel, VehicleState, la
 RECENTRE_TOLERANCE_M = 0.05  # [m] without a plan, an ego further than this from its lane centre re-centres
 CREEP_SPEED_M_S = 1.0  # [m/s] below this a running lateral plan is paused ("hold")
 LATE_STOP_FACTOR = 1.5  # [-] a lane-end stop needing more than this x stop_decel_m_s2 is moved to the lane end
+AT_END_ROOM_M = 2.0  # [m] closer than this to the exit point of an ending lane a change out runs from rest
+STANDSTILL_LATERAL_SPEED_M_S = 0.2  # [m/s] peak lateral speed of a change out of an ending lane at rest
+CLOCK_RATE_ACCEL_M_S2 = 0.5  # [m/s2] lateral acceleration a plan's clock may add per step as its rate rises
 LANE_END_CHANGE_MARGIN_M = 1.0  # [m] during a manoeuvre at a lane end the ego may drive to this short of it
 DURATION_STEP_S = 0.25  # [s] a bounded manoeuvre's duration grows in these steps until it keeps the bounds
 MAX_DURATION_STEPS = 40  # at most 10 s longer than the nominal
@@ -136,6 +139,7 @@ class ActivePlan:
     given_up_d_m: float | None = None  # [m] an abort's: the target of the change it gave up (to resume)
     exit_by_m: float = math.inf  # [m] odometer by which a change out of an ending lane must have the body
     #                              in the target lane (the lane's end less LANE_END_CHANGE_MARGIN_M)
+    _peak_lateral_speed: float | None = field(default=None, init=False, repr=False)
 
     @property
     def aborting(self) -> bool:
@@ -147,6 +151,21 @@ class ActivePlan:
     def lateral_state_at(self, time_s: float) -> tuple[float, float]:
         t = time_s - self.start_time_s
         return float(self.trajectory.d(t, 1)), float(self.trajectory.d(t, 2))
+
+    @property
+    def peak_lateral_speed(self) -> float:
+        """[m/s] the plan's largest |d'(t)| (101 samples)."""
+        if self._peak_lateral_speed is None:
+            times = np.linspace(0.0, self.trajectory.end_time, 101)
+            self._peak_lateral_speed = float(np.max(np.abs(np.asarray(self.trajectory.d(times, 1), dtype=float))))
+        return self._peak_lateral_speed
+
+    @property
+    def standstill_rate(self) -> float:
+        """Clock rate [-] at which the plan's peak lateral speed is STANDSTILL_LATERAL_SPEED_M_S (at most 1):
+        a constant rate stretches the plan in time, so the motion stays as smooth as the plan."""
+        peak = self.peak_lateral_speed
+        return 1.0 if peak <= STANDSTILL_LATERAL_SPEED_M_S else STANDSTILL_LATERAL_SPEED_M_S / peak
 
     def remaining_s(self, time_s: float) -> float:
         return self.trajectory.end_time - (time_s - self.start_time_s)
@@ -340,6 +359,7 @@ class EgoController:
         self._ego_accel_m_s2 = 0.0
         self._free_accel_m_s2 = 0.0  # [m/s2] the IDM acceleration without gap alignment, this step
         self._longitudinal_now = parameters.longitudinal  # the speed controller's parameters this step
+        self._clock_rate = 1.0  # [-] rate of the plan's clock in the last step (_advance_clock)
         self._ego_ceiling_m_s = math.inf  # [m/s] the fastest the ego will drive over a plan, this step
         self._acceleration_filter = AccelerationFilter(parameters.acceleration_filter_s)
         self._accelerations: dict[str, float] = {}
@@ -433,17 +453,10 @@ class EgoController:
             replanned, fallback = self._recentre(vehicle, neighbours, offset, now)
         speed = self._speed(vehicle, neighbours, lane_end, now, waiting=waiting_for is not None)
         slowest = min(vehicle.speed_m_s, speed)  # [m/s] of now and the coming step
-        if self._plan is not None and slowest < CREEP_SPEED_M_S and not replanned:
-            # a car cannot move sideways at (almost) rest (SUMO would turn its body across the road): below
-            # creep speed the plan's clock runs at v / v_creep (v: the lower of the present and the commanded
-            # speed), so lateral motion fades out with the speed instead of stopping in one step
-            self._plan.start_time_s += dt * (1.0 - max(slowest, 0.0) / CREEP_SPEED_M_S)
-            self.state = "hold"
-        if self._plan is not None and not replanned and self._sideswipe_risk(vehicle, neighbours, now, dt):
-            # a vehicle alongside on the side the ego moves to is closer than LATERAL_CLEARANCE_M: the lateral
-            # motion pauses this step (the plan's clock stops), whatever the plan says
-            self._plan.start_time_s += dt
-            self.state = "hold"
+        if self._plan is not None and not replanned:
+            self._advance_clock(vehicle, neighbours, now, dt, slowest)
+        else:
+            self._clock_rate = 1.0  # a new plan starts from the executed lateral state at full rate
         if on_road and (waiting_for is not None or self._asking):
             kernel.ask_for_gap(ego_id, waiting_for, discretionary=route_lane(vehicle, lane_ends) is None)
             self._asking = waiting_for is not None
@@ -461,6 +474,35 @@ class EgoController:
         row = self._row(vehicle, now, offset, plan_d, replanned, fallback)
         self.rows.append(row)
         return row
+
+    def _advance_clock(self, vehicle: VehicleState, neighbours: tuple[NeighbourState, ...], now: float, dt: float,
+                       slowest: float) -> None:
+        """Run the plan's clock at a rate [-] of real time for the coming step (``self._clock_rate``):
+        * a car cannot move sideways at (almost) rest (SUMO would pivot its body about the rear): below
+          creep speed the rate is v / v_creep (v: the lower of the present and the commanded speed), so
+          lateral motion fades out with the speed instead of stopping in one step ("hold");
+        * at the very end of an ending lane (within AT_END_ROOM_M of the exit point) a change out of it runs
+          at least at the constant rate that keeps its peak lateral speed at STANDSTILL_LATERAL_SPEED_M_S, as
+          SUMO's drivers change lanes there from rest (else it could never progress: measured, an ego in
+          "hold" 1.1 m before the end of the acceleration lane to the end of the run);
+        * a vehicle alongside on the side the ego moves to closer than LATERAL_CLEARANCE_M stops it;
+        * the rate rises by at most CLOCK_RATE_ACCEL_M_S2 x dt / (the plan's peak lateral speed) per step, so
+          that leaving a hold adds at most that lateral acceleration (a rate jumping from 0.16 to 1 within
+          0.3 s as the ego drove off was a 1.3 m/s lateral speed in three steps)."""
+        plan = self._plan
+        assert plan is not None
+        rate, holding = 1.0, False
+        if slowest < CREEP_SPEED_M_S:
+            rate, holding = max(slowest, 0.0) / CREEP_SPEED_M_S, True
+            if not plan.aborting and plan.exit_by_m - vehicle.distance_m < AT_END_ROOM_M:
+                rate, holding = max(rate, plan.standstill_rate), False
+        if self._sideswipe_risk(vehicle, neighbours, now, dt):
+            rate, holding = 0.0, True
+        rate = min(rate, self._clock_rate + CLOCK_RATE_ACCEL_M_S2 * dt / max(plan.peak_lateral_speed, 1e-6))
+        if holding:
+            self.state = "hold"
+        plan.start_time_s += dt * (1.0 - rate)
+        self._clock_rate = rate
 
     def _planned_shift(self, now: float, horizon_s: float) -> float | None:
         """Lateral displacement [m] of the running plan over the next ``horizon_s`` [s] (it stays at its
@@ -779,11 +821,11 @@ class EgoController:
 
     def _lateral_state(self, vehicle: VehicleState, now: float) -> tuple[float, float]:
         """(lateral speed [m/s], lateral acceleration [m/s2]) the ego executes now: the plan's, scaled by the
-        clock rate below creep speed (the clock runs at v / v_creep there)."""
+        rate its clock ran at in the last step (:meth:`_advance_clock`)."""
         plan = self._plan
         if plan is None:
             return vehicle.lateral_speed_m_s, 0.0
-        rate = min(1.0, max(vehicle.speed_m_s, 0.0) / CREEP_SPEED_M_S)
+        rate = self._clock_rate
         speed, acceleration = plan.lateral_state_at(now)
         return rate * speed, rate * rate * acceleration
 
