@@ -54,12 +54,17 @@ SEEDS = (1, 2, 3)
 
 
 def build(folder: Path, name: str, nodes: dict[str, tuple[float, float]], edges: list[tuple],
-          connections: list[tuple[str, str, int, int]] = (), signal: str | None = None) -> Path:
+          connections: list[tuple[str, str, int, int]] = (), signal: str | None = None,
+          node_types: dict[str, str] | None = None) -> Path:
     """``folder/<name>.net.xml`` built by netconvert from the plain description (``signal``: a node id that
-    gets a traffic light with netconvert's default program)."""
+    gets a traffic light with netconvert's default program; ``node_types``: node id -> junction type, e.g.
+    netedit's "zipper")."""
     folder.mkdir(parents=True, exist_ok=True)
-    light = ' type="traffic_light"'
-    node_rows = "".join(f'<node id="{n}" x="{x}" y="{y}"{light if n == signal else ""}/>' for n, (x, y) in nodes.items())
+    types = dict(node_types or {})
+    if signal is not None:
+        types[signal] = "traffic_light"
+    node_rows = "".join(f'<node id="{n}" x="{x}" y="{y}"' + (f' type="{types[n]}"' if n in types else "") + "/>"
+                        for n, (x, y) in nodes.items())
     edge_rows = "".join(f'<edge id="{e[0]}" from="{e[1]}" to="{e[2]}" numLanes="{e[3]}" speed="{e[4]}"'
                         + (f' shape="{e[5]}"' if len(e) > 5 else "") + "/>" for e in edges)
     connection_rows = "".join(f'<connection from="{a}" to="{b}" fromLane="{i}" toLane="{j}"/>'
@@ -175,6 +180,39 @@ def test_the_weave_mission_succeeds_on_three_seeds(tmp_path: Path, planner: str)
     for seed in SEEDS:
         summary = run(RunSpec(str(path), planner=planner, density_veh_h_lane=WEAVE_DENSITY_VEH_H_LANE, seed=seed),
                       tmp_path / f"{planner}-{seed}").summary
+        assert summary["status"] == "ok", summary["error"]
+        assert summary["mission_success"] and summary["collisions"] == 0, (seed, summary)
+
+
+# a curved ramp onto an acceleration lane of only 110 m (J1 -> J2), and a zipper junction (netedit's type
+# "zipper": the ramp's lane and the mainline's right lane merge into one at J1, taking turns)
+SHORT_NODES = {"J0": (0, 0), "J1": (300, 0), "J2": (410, 0), "J3": (900, 0), "J4": (-50, -150)}
+ZIPPER_NODES = {"J0": (0, 0), "J1": (300, 0), "J3": (900, 0), "J4": (-50, -150)}
+COMPETENCE_DENSITY_VEH_H_LANE = 1000.0  # [veh/h/lane]
+COMPETENCE_SEEDS = (1, 2, 3, 4, 5)
+
+
+@pytest.mark.sumo
+@pytest.mark.parametrize("case", ["short-acceleration-lane", "zipper"])
+def test_the_controlled_ego_merges_on_unseen_networks_on_five_seeds(tmp_path: Path, case: str) -> None:
+    """Issue 14's unseen networks: `scenario new` on a network built here, then `run` at 1000 veh/h/lane
+    with ttc-double-quintic: every seed of a fixed five merges, with no collision (SUMO's or ours). Measured
+    before the fixes of this suite: the controlled ego reached the goal in 68 of 138 such runs. (A plain
+    priority merge of the ramp into the mainline's right lane, without the zipper type, jams at this
+    density for SUMO's own driver too: 4 of 5 seeds fail for both.)"""
+    if case == "zipper":
+        net = build(tmp_path, "zipper", ZIPPER_NODES, ZIPPER_EDGES, ZIPPER_CONNECTIONS, node_types={"J1": "zipper"})
+        assert 'type="zipper"' in net.read_text()
+        route = {"from_edge": "E3", "to_edge": "E1"}
+    else:
+        net = build(tmp_path, "short", SHORT_NODES, RAMP_EDGES, RAMP_CONNECTIONS)
+        lanes = {lane.get("id"): float(lane.get("length")) for lane in ET.parse(net).getroot().iter("lane")}
+        assert 100.0 < lanes["E1_0"] < 110.0  # the acceleration lane (the junctions take a few metres)
+        route = {"from_edge": "E3", "to_edge": "E2"}
+    path = write_new(net, tmp_path / f"{case}.toml", **route)
+    for seed in COMPETENCE_SEEDS:
+        summary = run(RunSpec(str(path), planner="ttc-double-quintic", density_veh_h_lane=COMPETENCE_DENSITY_VEH_H_LANE,
+                              seed=seed), tmp_path / f"run-{seed}").summary
         assert summary["status"] == "ok", summary["error"]
         assert summary["mission_success"] and summary["collisions"] == 0, (seed, summary)
 
