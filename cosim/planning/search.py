@@ -195,11 +195,18 @@ def _lateral_terms(window: Window, parameters: PlannerParameters, ego_length: fl
     lane), each of shape (D, m, n)."""
     dd = window.obstacle_d[None] - d[:, None]
     overlap = np.abs(dd) < 0.5 * (ego_width + window.widths[None, :, None])
-    heading = np.arctan2(np.abs(vd), np.maximum(speed, 1e-9))
-    half_width = 0.5 * (ego_length * np.sin(heading) + ego_width * np.cos(heading))
+    half_width = body_half_width(ego_length, ego_width, vd, speed)
     sweep = 0.5 * window.dt * np.abs(window.obstacle_vd[None] - vd[:, None])
     contact = np.abs(dd) < half_width[:, None] + window.half_width[None] + parameters.lateral_margin_m + sweep
     return overlap.astype(float), contact.astype(float)
+
+
+def body_half_width(length: float, width: float, lateral_speed: np.ndarray, speed: np.ndarray) -> np.ndarray:
+    """[m] Half-width across the lane of the lane-frame box covering a body of ``length`` x ``width`` [m]
+    heading along its velocity (``speed`` along the lane, ``lateral_speed`` across, [m/s]):
+    (L sin a + W cos a) / 2 with a = atan2(|vd|, max(v, 1e-9)), written without the trigonometry."""
+    across, along = np.abs(lateral_speed), np.maximum(speed, 1e-9)
+    return 0.5 * (length * across + width * along) / np.hypot(across, along)
 
 
 def evaluate(window: Window, parameters: PlannerParameters, ego_length: float, ego_width: float,
@@ -220,30 +227,48 @@ def evaluate(window: Window, parameters: PlannerParameters, ego_length: float, e
 
 @dataclass(frozen=True)
 class _Longitudinal:
-    """The speed-plan part of every candidate of a transition (P plans on the window)."""
+    """The speed-plan part of every candidate of a transition (P plans on the window), kept only at the
+    (obstacle, sample) pairs where some plan has a shortfall or a contact along the lane: everywhere else
+    every candidate's contribution is exactly zero, whatever its lateral motion."""
 
-    weighted: np.ndarray      # (P, m, n) squared shortfall x quadrature weight where laterally overlapping
-    contact: np.ndarray       # (P, m, n) 1.0 where the boxes overlap along the lane
-    lowest_speed: np.ndarray  # (n,) [m/s] lowest speed of the plans (largest heading of a lateral motion)
+    weighted: np.ndarray      # (P, K) squared shortfall x quadrature weight (counts where laterally overlapping)
+    contact: np.ndarray       # (P, K) 1.0 where the boxes overlap along the lane
+    lowest_speed: np.ndarray  # (K,) [m/s] lowest speed of the plans (largest heading of a lateral motion)
+    samples: np.ndarray       # (K,) sample index of each kept pair
+    obstacle_d: np.ndarray    # (K,) [m] the obstacle's lateral offset there
+    obstacle_vd: np.ndarray   # (K,) [m/s] its lateral speed
+    half_width: np.ndarray    # (K,) [m] half-width of its covering box
+    width: np.ndarray         # (K,) [m] its body's width
 
     @classmethod
     def of(cls, window: Window, parameters: PlannerParameters, ego_length: float, ego_width: float,
            s: np.ndarray, vs: np.ndarray) -> "_Longitudinal":
-        if window.obstacle_s.shape[0] == 0:
-            empty = np.zeros((s.shape[0], 0, s.shape[1]))
-            return cls(empty, empty, vs.min(axis=0))
+        m, n = window.obstacle_s.shape
+        if m == 0:
+            empty = np.zeros((s.shape[0], 0))
+            return cls(empty, empty, *(np.zeros(0) for _ in range(6)))
         _, weighted, contact = _longitudinal_terms(window, parameters, ego_length, ego_width, s, vs)
-        return cls(weighted, contact, vs.min(axis=0))
+        weighted, contact = weighted.reshape(s.shape[0], m * n), contact.reshape(s.shape[0], m * n)
+        kept = np.flatnonzero(np.any(weighted > 0.0, axis=0) | np.any(contact > 0.0, axis=0))
+        samples = kept % n
+        return cls(weighted[:, kept], contact[:, kept], vs.min(axis=0)[samples], samples,
+                   window.obstacle_d.ravel()[kept], window.obstacle_vd.ravel()[kept],
+                   window.half_width.ravel()[kept], window.widths[kept // n])
 
     def combine(self, window: Window, parameters: PlannerParameters, ego_length: float, ego_width: float,
                 shape: "_Shape") -> tuple[np.ndarray, np.ndarray]:
-        """(shortfall integral [s], contact samples) of every (delay, speed plan) pair, each (D, P)."""
+        """(shortfall integral [s], contact samples) of every (delay, speed plan) pair, each (D, P): the
+        definitions of :func:`_lateral_terms` at the kept pairs."""
         count = (shape.delayed_d.shape[0], self.weighted.shape[0])
-        if self.weighted.shape[1] == 0:
+        if self.samples.size == 0:
             return np.zeros(count), np.zeros(count)
-        overlap, contact = _lateral_terms(window, parameters, ego_length, ego_width, shape.delayed_d,
-                                          shape.delayed_vd, self.lowest_speed[None, :])
-        return (np.einsum("dmn,pmn->dp", overlap, self.weighted), np.einsum("dmn,pmn->dp", contact, self.contact))
+        d, vd = shape.delayed_d[:, self.samples], shape.delayed_vd[:, self.samples]   # (D, K)
+        dd = np.abs(self.obstacle_d[None] - d)
+        overlap = dd < 0.5 * (ego_width + self.width[None])
+        half_width = body_half_width(ego_length, ego_width, vd, self.lowest_speed[None])
+        sweep = 0.5 * window.dt * np.abs(self.obstacle_vd[None] - vd)
+        contact = dd < half_width + self.half_width[None] + parameters.lateral_margin_m + sweep
+        return overlap.astype(float) @ self.weighted.T, contact.astype(float) @ self.contact.T
 
 
 def nominal_jerk(displacement: float, nominal_s: float) -> float:
@@ -354,6 +379,10 @@ class TransitionSearch:
                   + (time_weight(p) * (delay_values[:, None] + T) + p.lambda_progress * lost[None, :]) / spec.nominal_s
                   for ti, T in enumerate(durations)]
         shifts = [int(round(d / dt)) for d in delays]
+        # the speed plans whose lowest speed makes the curvature bound tighter than a_max somewhere
+        lowest = speed_v.min(axis=1)
+        tight = np.flatnonzero(p.max_curvature_1_m * np.maximum(lowest, MIN_CURVATURE_SPEED) ** 2
+                               < p.max_lat_acc_m_s2)
         ordered = sorted(range(len(durations)), key=lambda k: float(bounds[k].min()))
         best: tuple[float, int, int, int, float] | None = None   # (cost, duration, delay, change, shortfall)
         fallback: tuple[float, float, int, int, int, float] | None = None  # fewest contacts, then cost
@@ -367,8 +396,10 @@ class TransitionSearch:
                 bounds[ti] = bounds[ti] + (jerk_term - jerk_terms[ti])
                 jerk_terms[ti] = jerk_term
             comfort = _Comfort.of(pieces[ti], p)
-            ok = np.array([self._comfortable(comfort, delays, spec, change, float(speed_v[ci].min()))
-                           for ci, change in enumerate(changes)]).T            # (delays, changes)
+            ok = np.full((len(delays), len(changes)), comfort.within_bounds)   # (delays, changes)
+            if comfort.within_bounds:
+                for ci in tight:
+                    ok[:, ci] = self._comfortable(comfort, delays, spec, changes[ci], float(lowest[ci]))
             if best is not None and PRUNE:
                 ok &= bounds[ti] < best[0]
             if not ok.any():
@@ -458,24 +489,33 @@ class TransitionSearch:
 
 def _evaluate_pieces(pieces: list[Piece], times: np.ndarray, orders: tuple[int, ...]) -> list[np.ndarray]:
     """Derivatives of consecutive pieces starting at 0 at ``times`` [s] (held after the end: position kept,
-    derivatives 0), as :meth:`PiecewisePolynomial.evaluate` but without its generality."""
+    derivatives 0), as :meth:`PiecewisePolynomial.evaluate` but without its generality: one power matrix per
+    piece and one product per order (the search calls this for every duration it evaluates)."""
     out = [np.zeros_like(times) for _ in orders]
     start = 0.0
+    count = len(pieces)
     for index, (duration, c) in enumerate(pieces):
-        last = index == len(pieces) - 1
-        mask = (times >= start) & ((times <= start + duration) if last else (times < start + duration))
+        end = start + duration
+        if count == 1:
+            mask = times <= end
+        else:
+            mask = (times >= start) & ((times <= end) if index == count - 1 else (times < end))
         u = (times[mask] - start) / duration
+        powers = u[:, None] ** _EXPONENTS[: c.size]
         for slot, order in enumerate(orders):
-            value = np.zeros_like(u)
-            for i in range(c.size - 1, order - 1, -1):  # Horner on the derivative's coefficients
-                value = value * u + c[i] * math.perm(i, order)
-            out[slot][mask] = value / duration ** order
-        start += duration
+            if order < c.size:
+                out[slot][mask] = powers[:, : c.size - order] @ (c[order:] * _DERIVATIVE_FACTORS[order, order: c.size]) \
+                    / duration ** order
+        start = end
     after = times > start
     if 0 in orders and np.any(after):
-        final = pieces[-1][1]
-        out[orders.index(0)][after] = float(np.sum(final))
+        out[orders.index(0)][after] = float(np.sum(pieces[-1][1]))
     return out
+
+
+_MAX_SIZE = 16  # coefficients of the highest-degree piece any planner makes (degree 15)
+_EXPONENTS = np.arange(_MAX_SIZE)
+_DERIVATIVE_FACTORS = np.array([[math.perm(i, order) for i in range(_MAX_SIZE)] for order in range(4)], dtype=float)
 
 
 @dataclass(frozen=True)
@@ -490,7 +530,7 @@ class _Comfort:
     @classmethod
     def of(cls, pieces: list[Piece], parameters: PlannerParameters) -> "_Comfort":
         times = comfort_times(pieces)
-        acc, jerk = comfort_values(pieces, times)
+        acc, jerk = comfort_values(pieces)
         tolerance = 1e-6  # [m/s2, m/s3] the convex step meets a bound to within this
         within = bool(np.all(acc <= parameters.max_lat_acc_m_s2 + tolerance)
                       and np.all(jerk <= parameters.max_lat_jerk_m_s3 + tolerance))
@@ -504,16 +544,47 @@ def comfort_times(pieces: list[Piece]) -> np.ndarray:
 
 @lru_cache(maxsize=256)
 def _comfort_times(durations: tuple[float, ...]) -> np.ndarray:
-    breaks = np.cumsum((0.0,) + durations)
-    return np.unique(np.concatenate([np.linspace(0.0, breaks[-1], COMFORT_POINTS), breaks]))
+    breaks = [0.0]
+    for duration in durations:
+        breaks.append(breaks[-1] + duration)
+    total = breaks[-1]
+    # np.linspace(0, total, COMFORT_POINTS) exactly (its arange * step, last point set to the end), without its
+    # overhead: this runs for every shape the search checks
+    times = _COMFORT_STEPS * (total / (COMFORT_POINTS - 1))
+    times[-1] = total
+    inner = breaks[1:-1]
+    if len(inner) == 1:  # a double quintic: insert its junction unless it is a point already
+        index = int(np.searchsorted(times, inner[0]))
+        return times if index < times.size and times[index] == inner[0] else np.insert(times, index, inner[0])
+    return np.unique(np.concatenate([times, breaks])) if inner else times
+
+
+_COMFORT_STEPS = np.arange(float(COMFORT_POINTS))
 
 
 def comfort_values(pieces: list[Piece], times: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Absolute lateral acceleration [m/s2] and jerk [m/s3] of the pieces at ``times`` (default:
-    :func:`comfort_times`); at a break, of the piece that starts there."""
-    times = comfort_times(pieces) if times is None else times
-    acc, jerk = _evaluate_pieces(pieces, times, (2, 3))
-    return np.abs(acc), np.abs(jerk)
+    :func:`comfort_times`); at a break, of the piece that starts there. The default-time values are
+    remembered per shape (read-only arrays): a planner's shape check and the search's comfort check ask for
+    the same shape one after the other."""
+    if times is not None:
+        acc, jerk = _evaluate_pieces(pieces, times, (2, 3))
+        return np.abs(acc), np.abs(jerk)
+    key = tuple((duration, c.tobytes()) for duration, c in pieces)
+    found = _COMFORT_VALUES.get(key)
+    if found is None:
+        acc, jerk = _evaluate_pieces(pieces, comfort_times(pieces), (2, 3))
+        found = (np.abs(acc), np.abs(jerk))
+        for array in found:
+            array.flags.writeable = False
+        _COMFORT_VALUES[key] = found
+        if len(_COMFORT_VALUES) > COMFORT_CACHE_SIZE:
+            _COMFORT_VALUES.pop(next(iter(_COMFORT_VALUES)))
+    return found
+
+
+COMFORT_CACHE_SIZE = 512
+_COMFORT_VALUES: dict[tuple[tuple[float, bytes], ...], tuple[np.ndarray, np.ndarray]] = {}
 
 
 @dataclass(frozen=True)

@@ -72,10 +72,9 @@ class TransitionProblem:
         self.local_times = collocation_times(duration, junction_ratio, k)
         self.times = start_time + self.local_times
         self.weights = np.concatenate([h1 * _unit_weights(k), h2 * _unit_weights(k)])
-        self.basis = [_segment_basis(k, order, h1, h2) for order in range(4)]  # rows of d and 3 derivatives
-        self.gram = np.zeros((12, 12))
-        self.gram[:6, :6] = _UNIT_GRAM / h1 ** 5
-        self.gram[6:, 6:] = _UNIT_GRAM / h2 ** 5
+        self._timing = _timing(k, h1, h2)
+        self.basis = self._timing.basis  # rows of d and 3 derivatives
+        self.gram = self._timing.gram
         self.obstacles = obstacles
         self.motion = motion if motion is not None else sample_motion(longitudinal, obstacles, self.times)
         self.ego_s, self.ego_vs = self.motion.ego_s, self.motion.ego_vs
@@ -103,15 +102,12 @@ class TransitionProblem:
         """Particular solution p0 and orthonormal null-space basis N (12 x 3) of the 9 equalities.
 
         Rows: start state of segment 1, rest at the target at the end of segment 2, C2 continuity at the
-        junction. One SVD A = U S V' gives both: p0 = V_9 S^-1 U' b (minimum norm) and N = the last 3 rows of V'.
+        junction. One SVD A = U S V' (of the timing's A, :func:`_timing`) gives both: p0 = V_9 S^-1 U' b
+        (minimum norm) and N = the last 3 rows of V'.
         """
-        h1, h2 = self.segment_durations
-        a = np.zeros((9, 12))
-        a[:3, :6], a[3:6, 6:] = _state_rows(0.0, h1), _state_rows(1.0, h2)
-        a[6:, :6], a[6:, 6:] = _state_rows(1.0, h1), -_state_rows(0.0, h2)
+        u, singular, vt = self._timing.svd
         b = np.array([*self.start, self.target_d, 0.0, 0.0, 0.0, 0.0, 0.0])
-        u, singular, vt = np.linalg.svd(a)
-        return vt[:9].T @ ((u.T @ b) / singular), vt[9:].T.copy()
+        return vt[:9].T @ ((u.T @ b) / singular), self._timing.null_basis
 
     @property
     def particular(self) -> np.ndarray:
@@ -124,10 +120,7 @@ class TransitionProblem:
     @cached_property
     def _jerk_factor(self) -> np.ndarray:
         """sqrt(lambda1) R with R^T R = the jerk Gram matrix (rows act on coefficients 3..5 per segment)."""
-        factor = np.zeros((6, 12))
-        for block, h in enumerate(self.segment_durations):  # chol(G(h)) = chol(G(1)) h^-5/2
-            factor[3 * block: 3 * block + 3, 6 * block + 3: 6 * block + 6] = _UNIT_JERK_FACTOR / h ** 2.5
-        return np.sqrt(self.parameters.lambda_jerk) * factor
+        return np.sqrt(self.parameters.lambda_jerk) * self._timing.jerk_factor
 
     @property
     def jerk_factor_z(self) -> np.ndarray:
@@ -137,9 +130,9 @@ class TransitionProblem:
     def jerk_factor_offset(self) -> np.ndarray:
         return self._jerk_factor @ self.particular
 
-    @cached_property
+    @property
     def basis_z(self) -> list[np.ndarray]:
-        return [b @ self.null_basis for b in self.basis]
+        return self._timing.basis_z
 
     @cached_property
     def basis_offset(self) -> list[np.ndarray]:
@@ -268,6 +261,40 @@ class TransitionProblem:
     def junction_state(self, z: np.ndarray) -> tuple[float, float, float]:
         p = self.coefficients(z)
         return tuple(float(v) for v in _state_rows(1.0, self.segment_durations[0]) @ p[:6])  # type: ignore
+
+
+@dataclass(frozen=True)
+class _Timing:
+    """What a problem's matrices owe to its timing (samples per segment, h1, h2) alone: made once per timing
+    (the search asks for the same durations and junction ratios again, the SCP refinement after the bounded
+    shapes, the closed loop every cycle). The arrays are read-only: they are shared."""
+
+    basis: list[np.ndarray]        # (2 k, 12) rows of d and its first 3 derivatives at the collocation points
+    gram: np.ndarray               # (12, 12) jerk Gram matrix of both segments
+    svd: tuple[np.ndarray, np.ndarray, np.ndarray]   # U, S, V' of the (9, 12) equality matrix
+    null_basis: np.ndarray         # (12, 3)
+    basis_z: list[np.ndarray]      # basis @ null_basis
+    jerk_factor: np.ndarray        # (6, 12) R with R^T R = gram
+
+
+@lru_cache(maxsize=256)
+def _timing(samples: int, h1: float, h2: float) -> _Timing:
+    basis = [_segment_basis(samples, order, h1, h2) for order in range(4)]
+    gram = np.zeros((12, 12))
+    gram[:6, :6] = _UNIT_GRAM / h1 ** 5
+    gram[6:, 6:] = _UNIT_GRAM / h2 ** 5
+    a = np.zeros((9, 12))
+    a[:3, :6], a[3:6, 6:] = _state_rows(0.0, h1), _state_rows(1.0, h2)
+    a[6:, :6], a[6:, 6:] = _state_rows(1.0, h1), -_state_rows(0.0, h2)
+    svd = np.linalg.svd(a)
+    null_basis = svd[2][9:].T.copy()
+    factor = np.zeros((6, 12))
+    for block, h in enumerate((h1, h2)):  # chol(G(h)) = chol(G(1)) h^-5/2
+        factor[3 * block: 3 * block + 3, 6 * block + 3: 6 * block + 6] = _UNIT_JERK_FACTOR / h ** 2.5
+    timing = _Timing(basis, gram, svd, null_basis, [b @ null_basis for b in basis], factor)
+    for array in (*timing.basis, timing.gram, *timing.svd, timing.null_basis, *timing.basis_z, timing.jerk_factor):
+        array.flags.writeable = False
+    return timing
 
 
 def collocation_times(duration: float, junction_ratio: float, samples: int) -> np.ndarray:
