@@ -66,6 +66,8 @@ COMFORT_POINTS = 41          # points per transition at which the comfort bounds
 MIN_CURVATURE_SPEED = 0.1    # [m/s] the curvature bound reads |d''| <= kappa_max max(v, 0.1)^2
 PRUNE = True                 # branch and bound (False: evaluate every candidate; for tests)
 REST = 1e-9                  # [m/s, m/s2] a lateral state this close to rest may be delayed
+OVERLAP_MARGIN_M = 1e-6      # [m] a shape's end points count as overlapping an obstacle only this far inside
+FLOOR_TOLERANCE = 1e-9       # relative: a pruning bound is lowered by this much against rounding
 
 
 @dataclass(frozen=True)
@@ -239,21 +241,40 @@ class _Longitudinal:
     obstacle_vd: np.ndarray   # (K,) [m/s] its lateral speed
     half_width: np.ndarray    # (K,) [m] half-width of its covering box
     width: np.ndarray         # (K,) [m] its body's width
+    before: np.ndarray        # (P, n) shortfall integral [s] over samples 0..k while the ego is at its start offset
+    after: np.ndarray         # (P, n + 1) ... over samples k..n-1 while it is at its target offset
 
     @classmethod
     def of(cls, window: Window, parameters: PlannerParameters, ego_length: float, ego_width: float,
-           s: np.ndarray, vs: np.ndarray) -> "_Longitudinal":
+           s: np.ndarray, vs: np.ndarray, start_d: float, target_d: float) -> "_Longitudinal":
         m, n = window.obstacle_s.shape
+        plans = s.shape[0]
         if m == 0:
-            empty = np.zeros((s.shape[0], 0))
-            return cls(empty, empty, *(np.zeros(0) for _ in range(6)))
+            empty = np.zeros((plans, 0))
+            return cls(empty, empty, *(np.zeros(0) for _ in range(6)), np.zeros((plans, n)),
+                       np.zeros((plans, n + 1)))
         _, weighted, contact = _longitudinal_terms(window, parameters, ego_length, ego_width, s, vs)
-        weighted, contact = weighted.reshape(s.shape[0], m * n), contact.reshape(s.shape[0], m * n)
+        # the part of the shortfall every lateral motion of the transition has: at its start offset before it
+        # starts, at its target offset after it ends (overlap judged OVERLAP_MARGIN_M inside the bodies' width,
+        # so that a shape's end points, exact to rounding, overlap wherever these do)
+        reach = 0.5 * (ego_width + window.widths)[:, None] - OVERLAP_MARGIN_M
+        at_start = np.einsum("pmn,mn->pn", weighted, np.abs(window.obstacle_d - start_d) < reach)
+        at_target = np.einsum("pmn,mn->pn", weighted, np.abs(window.obstacle_d - target_d) < reach)
+        after = np.zeros((plans, n + 1))
+        after[:, :n] = np.cumsum(at_target[:, ::-1], axis=1)[:, ::-1]
+        weighted, contact = weighted.reshape(plans, m * n), contact.reshape(plans, m * n)
         kept = np.flatnonzero(np.any(weighted > 0.0, axis=0) | np.any(contact > 0.0, axis=0))
         samples = kept % n
         return cls(weighted[:, kept], contact[:, kept], vs.min(axis=0)[samples], samples,
                    window.obstacle_d.ravel()[kept], window.obstacle_vd.ravel()[kept],
-                   window.half_width.ravel()[kept], window.widths[kept // n])
+                   window.half_width.ravel()[kept], window.widths[kept // n], np.cumsum(at_start, axis=1), after)
+
+    def floor(self, shifts: np.ndarray, end_index: int) -> np.ndarray:
+        """(D, P) lower bound of the shortfall integral [s] of each (delay, speed plan) pair of a transition whose
+        lateral motion is at rest at its target from sample ``end_index`` on (undelayed): the samples before
+        the delay ends and after the motion ends, where the ego's offset is known whatever the shape."""
+        ends = np.minimum(shifts + end_index, self.before.shape[1])
+        return (self.before[:, shifts] + self.after[:, ends]).T
 
     def combine(self, window: Window, parameters: PlannerParameters, ego_length: float, ego_width: float,
                 shape: "_Shape") -> tuple[np.ndarray, np.ndarray]:
@@ -363,7 +384,8 @@ class TransitionSearch:
         n = window.times.size
         tau = window.times - spec.speed_start_s
         speed_s, speed_v = evaluate_changes(changes, tau)                    # (P, n)
-        longitudinal = _Longitudinal.of(window, p, self.ego_length, self.ego_width, speed_s, speed_v)
+        longitudinal = _Longitudinal.of(window, p, self.ego_length, self.ego_width, speed_s, speed_v,
+                                        spec.lateral[0], spec.target_d)
         j_nom = nominal_jerk(spec.target_d - spec.lateral[0], spec.nominal_s)
         desired = max(spec.desired_speed_m_s, MIN_CURVATURE_SPEED)
         # progress lost over the window against the desired speed (driving faster than it earns nothing)
@@ -379,6 +401,10 @@ class TransitionSearch:
                   + (time_weight(p) * (delay_values[:, None] + T) + p.lambda_progress * lost[None, :]) / spec.nominal_s
                   for ti, T in enumerate(durations)]
         shifts = [int(round(d / dt)) for d in delays]
+        # tighter lower bounds (pruning only): the safety term's part that no lateral shape avoids
+        floors = [bounds[ti] + (1.0 - FLOOR_TOLERANCE) * p.lambda_ttc
+                  * longitudinal.floor(np.array(shifts), int(math.floor(T / dt + 1e-6)) + 1)
+                  for ti, T in enumerate(durations)]
         # the speed plans whose lowest speed makes the curvature bound tighter than a_max somewhere
         lowest = speed_v.min(axis=1)
         tight = np.flatnonzero(p.max_curvature_1_m * np.maximum(lowest, MIN_CURVATURE_SPEED) ** 2
@@ -390,10 +416,13 @@ class TransitionSearch:
         for ti in ordered:
             if best is not None and float(bounds[ti].min()) >= best[0] and PRUNE:
                 break
+            if best is not None and float(floors[ti].min()) >= best[0] and PRUNE:
+                continue   # no candidate of this duration can beat the best (its shape is not even made)
             if self.bound_shape != self.shape:
                 pieces[ti] = self.shape(spec.lateral, spec.target_d, durations[ti])
                 jerk_term = p.lambda_jerk * jerk_integral(pieces[ti]) / j_nom
                 bounds[ti] = bounds[ti] + (jerk_term - jerk_terms[ti])
+                floors[ti] = floors[ti] + (jerk_term - jerk_terms[ti])
                 jerk_terms[ti] = jerk_term
             comfort = _Comfort.of(pieces[ti], p)
             ok = np.full((len(delays), len(changes)), comfort.within_bounds)   # (delays, changes)
@@ -401,7 +430,7 @@ class TransitionSearch:
                 for ci in tight:
                     ok[:, ci] = self._comfortable(comfort, delays, spec, changes[ci], float(lowest[ci]))
             if best is not None and PRUNE:
-                ok &= bounds[ti] < best[0]
+                ok &= floors[ti] < best[0]
             if not ok.any():
                 continue
             admissible += int(ok.sum())
@@ -484,7 +513,7 @@ class TransitionSearch:
             return np.ones(len(delays), dtype=bool)  # the curvature bound is looser than a_max everywhere
         tau = (spec.start_s - spec.speed_start_s) + np.asarray(delays)[:, None] + shape.times[None, :]
         speed = np.maximum(change.evaluate(tau, 1), MIN_CURVATURE_SPEED)
-        return np.all(shape.acc[None, :] <= p.max_curvature_1_m * speed ** 2, axis=1)
+        return (shape.acc[None, :] <= p.max_curvature_1_m * speed ** 2).all(axis=1)
 
 
 def _evaluate_pieces(pieces: list[Piece], times: np.ndarray, orders: tuple[int, ...]) -> list[np.ndarray]:
@@ -532,8 +561,8 @@ class _Comfort:
         times = comfort_times(pieces)
         acc, jerk = comfort_values(pieces)
         tolerance = 1e-6  # [m/s2, m/s3] the convex step meets a bound to within this
-        within = bool(np.all(acc <= parameters.max_lat_acc_m_s2 + tolerance)
-                      and np.all(jerk <= parameters.max_lat_jerk_m_s3 + tolerance))
+        within = bool((acc <= parameters.max_lat_acc_m_s2 + tolerance).all()
+                      and (jerk <= parameters.max_lat_jerk_m_s3 + tolerance).all())
         return cls(times, acc, within)
 
 

@@ -49,9 +49,9 @@ class SpeedChange:
         """The ``order``-th derivative of s at local times ``tau`` [s] (held at constant speed after the end)."""
         tau = np.asarray(tau, dtype=float)
         c = self.tau_coefficients
-        inside = np.clip(tau, 0.0, self.duration)
-        value = np.zeros_like(inside)
-        for i in range(order, 5):
+        inside = np.minimum(np.maximum(tau, 0.0), self.duration)   # np.clip's values, without its overhead
+        value = c[order] * math.perm(order, order) * inside ** 0 if order < 5 else np.zeros_like(inside)
+        for i in range(order + 1, 5):
             value = value + c[i] * math.perm(i, order) * inside ** (i - order)
         if order == 0:
             return value + self.v1 * np.maximum(tau - self.duration, 0.0)

@@ -71,8 +71,8 @@ class PiecewisePolynomial:
     def evaluate(self, t: float | np.ndarray, order: int = 0) -> np.ndarray:
         """The ``order``-th time derivative at time(s) ``t`` (0 = position, 1 velocity, 2 acc, 3 jerk)."""
         t_arr = np.atleast_1d(np.asarray(t, dtype=float))
-        tc = np.clip(t_arr, self.breaks[0], self.breaks[-1])
-        k = np.clip(np.searchsorted(self.breaks, tc, side="right") - 1, 0, len(self.breaks) - 2)
+        tc = np.minimum(np.maximum(t_arr, self.breaks[0]), self.breaks[-1])   # np.clip, without its overhead
+        k = np.minimum(np.maximum(np.searchsorted(self.breaks, tc, side="right") - 1, 0), len(self.breaks) - 2)
         h = self.breaks[k + 1] - self.breaks[k]
         u = (tc - self.breaks[k]) / h
         coeffs = self.coefficients[k]

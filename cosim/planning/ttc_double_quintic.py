@@ -163,8 +163,9 @@ class TTCDoubleQuinticPlanner(Planner):
         ego = EgoState(speed=speed)
         longitudinal = longitudinal_profile(0.0, speed, horizon_s=duration + 1.0)
         best: tuple[float, list[Piece]] | None = None
-        for ratio in parameters.junction_ratios:
-            problem = TransitionProblem(parameters, ego, longitudinal, (), start, target_d, 0.0, duration, ratio)
+        problems = TransitionProblem.batch(parameters, ego, longitudinal, (), start, target_d,
+                                           [(0.0, duration, ratio) for ratio in parameters.junction_ratios])
+        for problem in problems:
             outcome = sequential_convex(problem, self.cache)
             pieces = problem.pieces(outcome.z)
             if outcome.feasible and _within_bounds(pieces, self.parameters, speed) and \
@@ -184,9 +185,9 @@ class TTCDoubleQuinticPlanner(Planner):
         longitudinal = profile_from_segments(segments + [(choice.speed_start_s, choice.speed)],
                                              start_time + choice.duration + p.tail_s)
         best, solves = choice, 0
-        for ratio in p.junction_ratios:
-            problem = TransitionProblem(scaled, ego, longitudinal, search.obstacles, spec.lateral, spec.target_d,
-                                        start_time, choice.duration, ratio)
+        problems = TransitionProblem.batch(scaled, ego, longitudinal, search.obstacles, spec.lateral, spec.target_d,
+                                           [(start_time, choice.duration, ratio) for ratio in p.junction_ratios])
+        for ratio, problem in zip(p.junction_ratios, problems):
             outcome = sequential_convex(problem, self.cache)
             solves += outcome.qp_solves
             if not outcome.feasible:
@@ -207,8 +208,7 @@ def _within_bounds(pieces: list[Piece], parameters: PlannerParameters, speed_m_s
     points (and at every break)."""
     acc, jerk = comfort_values(pieces)
     limit = min(parameters.max_lat_acc_m_s2, parameters.max_curvature_1_m * speed_m_s ** 2)
-    return bool(np.all(acc <= limit + BOUND_TOLERANCE)
-                and np.all(jerk <= parameters.max_lat_jerk_m_s3 + BOUND_TOLERANCE))
+    return bool((acc <= limit + BOUND_TOLERANCE).all() and (jerk <= parameters.max_lat_jerk_m_s3 + BOUND_TOLERANCE).all())
 
 
 __all__ = ["TTCDoubleQuinticPlanner", "sequential_convex"]
