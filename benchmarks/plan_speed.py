@@ -6,14 +6,20 @@ Random cases: ego speed 12-30 m/s, a 3.5 m lane change left or right with nomina
 0-6 obstacles in the start and target lanes within 60 m with speeds around the ego's. Every planner
 solves the same cases; the first solve of each planner (cvxpy compilation) is excluded. The
 ``ttc-double-quintic`` planner runs once per convex-step solver in ``--solvers`` (the first is the
-default, PlannerParameters.solver); the others' rows are labelled with the solver. Times are wall clock
-on a shared machine, so compare the ratios to the closed-form quintic printed in the same run, not
-absolute numbers across runs.
+default, PlannerParameters.solver); the others' rows are labelled with the solver. The planners take
+turns case by case (each case is planned by every planner before the next case), so a burst of load on a
+shared machine falls on all of them alike. Times are wall clock (``median_ms`` ...) and this process's CPU
+time (``cpu_median_ms``, ``cpu_p99_ms``: what the planner computed, without the time it waited for a
+core); the load average at the start and the end is printed. The ``ttc-double-quintic[SOLVER]`` rows plan each
+case right after the default row and so find the module-level caches (comfort values, timing matrices)
+warm for it; the default row and the closed forms do not. Compare the ratios to the closed-form quintic
+printed in the same run, not absolute numbers across runs.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import numpy as np
@@ -48,8 +54,6 @@ def main() -> None:
                         help="comma-separated convex-step solvers of ttc-double-quintic to time")
     args = parser.parse_args()
     cases = random_cases(args.cases, args.seed)
-    results: dict[str, np.ndarray] = {}
-    failures: dict[str, int] = {}
     runs = []
     for name in PLANNERS:
         if name == "ttc-double-quintic":
@@ -58,30 +62,44 @@ def main() -> None:
                      for i, solver in enumerate(solvers)]
         else:
             runs.append((name, name, PlannerParameters()))
+    planners = {}
     for label, name, parameters in runs:
-        planner = make_planner(name, parameters)
+        planners[label] = make_planner(name, parameters)
         try:
-            planner.plan(cases[0])  # warm-up: compiles the cvxpy problems
+            planners[label].plan(cases[0])  # warm-up: compiles the cvxpy problems
         except PlanningError:
             pass
-        times, failed = [], 0
-        for request in cases:
-            started = time.perf_counter()
+    load_before = os.getloadavg()
+    wall: dict[str, list[float]] = {label: [] for label in planners}
+    cpu: dict[str, list[float]] = {label: [] for label in planners}
+    failures = {label: 0 for label in planners}
+    for request in cases:
+        for label, planner in planners.items():
+            started, started_cpu = time.perf_counter(), time.process_time()
             try:
                 planner.plan(request)
             except PlanningError:
-                failed += 1
-            times.append(1e3 * (time.perf_counter() - started))
-        results[label], failures[label] = np.array(times), failed
-    base = results["quintic"]
+                failures[label] += 1
+            wall[label].append(1e3 * (time.perf_counter() - started))
+            cpu[label].append(1e3 * (time.process_time() - started_cpu))
+    load_after = os.getloadavg()
+    results = {label: np.array(times) for label, times in wall.items()}
+    cpu_results = {label: np.array(times) for label, times in cpu.items()}
+    base, base_cpu = results["quintic"], cpu_results["quintic"]
     base_median, base_p99 = np.median(base), np.percentile(base, 99)
-    print(f"{args.cases} random cases, seed {args.seed}; 'x quintic' = ratio to the closed form in this run")
+    print(f"{args.cases} random cases, seed {args.seed}; 'x quintic' = ratio to the closed form in this run; "
+          f"load average (1/5/15 min) {'/'.join(f'{v:.2f}' for v in load_before)} at the start, "
+          f"{'/'.join(f'{v:.2f}' for v in load_after)} at the end, on {os.cpu_count()} cores")
     print(f"{'planner':>32} {'median_ms':>10} {'p99_ms':>8} {'max_ms':>8} {'median x quintic':>17} "
-          f"{'p99 x quintic':>14} {'failed':>7}")
+          f"{'p99 x quintic':>14} {'cpu_median_ms':>14} {'cpu_p99_ms':>11} {'cpu x quintic':>14} {'failed':>7}")
     for label, times in results.items():
         median, p99 = np.median(times), np.percentile(times, 99)
+        cpu_times = cpu_results[label]
+        cpu_median, cpu_p99 = np.median(cpu_times), np.percentile(cpu_times, 99)
         print(f"{label:>32} {median:10.3f} {p99:8.3f} {times.max():8.2f} {median / base_median:17.1f} "
-              f"{p99 / base_p99:14.1f} {failures[label]:7d}")
+              f"{p99 / base_p99:14.1f} {cpu_median:14.3f} {cpu_p99:11.3f} "
+              f"{cpu_median / np.median(base_cpu):6.1f}/{cpu_p99 / np.percentile(base_cpu, 99):<7.1f} "
+              f"{failures[label]:7d}")
 
 
 if __name__ == "__main__":

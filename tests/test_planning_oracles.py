@@ -7,7 +7,9 @@ import itertools
 import numpy as np
 import pytest
 
-from cosim.planning.active_set_qp import kkt_residual, solve_hinge_qp, solve_least_squares_qp
+from cosim.planning import active_set_qp
+from cosim.planning.active_set_qp import (kkt_residual, solve_hinge_qp, solve_least_squares_qp,
+                                          solve_least_squares_qp_daqp)
 from cosim.planning import (PLANNERS, EgoState, ObstacleState, PlannerParameters, PlanRequest,
                             consecutive_lane_change, half_lane_change, lane_change, make_planner,
                             overtaking)
@@ -141,7 +143,18 @@ def kkt_point_by_enumeration(factor: np.ndarray, offset: np.ndarray, matrix: np.
     return None
 
 
-def test_dense_qp_equals_the_kkt_point_found_by_enumerating_active_sets() -> None:
+def daqp_or_skip():  # noqa: ANN201
+    return pytest.importorskip("daqp", reason="daqp (optional, not a dependency) is not installed")
+
+
+LEAST_SQUARES_SOLVERS = [pytest.param(solve_least_squares_qp, id="goldfarb-idnani"),
+                         pytest.param(solve_least_squares_qp_daqp, id="daqp")]
+
+
+@pytest.mark.parametrize("solver", LEAST_SQUARES_SOLVERS)
+def test_dense_qp_equals_the_kkt_point_found_by_enumerating_active_sets(solver) -> None:
+    if solver is solve_least_squares_qp_daqp:
+        daqp_or_skip()
     rng = np.random.default_rng(11)
     solved = infeasible = constrained = 0
     for _ in range(150):
@@ -149,7 +162,7 @@ def test_dense_qp_equals_the_kkt_point_found_by_enumerating_active_sets() -> Non
         matrix = rng.normal(size=(7, 3))
         bound = matrix @ rng.normal(size=3) + rng.uniform(-0.4, 1.0, size=7)  # sometimes infeasible
         expected = kkt_point_by_enumeration(factor, offset, matrix, bound)
-        result = solve_least_squares_qp(factor, offset, matrix, bound)
+        result = solver(factor, offset, matrix, bound)
         if expected is None:
             assert result.z is None and result.status == "infeasible"
             infeasible += 1
@@ -161,9 +174,12 @@ def test_dense_qp_equals_the_kkt_point_found_by_enumerating_active_sets() -> Non
     assert solved > 50 and infeasible > 5 and constrained > 30  # every branch was exercised
 
 
+@pytest.mark.parametrize("inner", ["goldfarb-idnani", "daqp"])
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_hinge_qp_returns_a_kkt_point_even_with_badly_scaled_rows(seed: int) -> None:
+def test_hinge_qp_returns_a_kkt_point_even_with_badly_scaled_rows(seed: int, inner: str) -> None:
     """KKT of a convex problem = global optimum: stationarity, feasibility, dual sign, complementarity."""
+    if inner == "daqp":
+        daqp_or_skip()
     rng = np.random.default_rng(seed)
     for _ in range(60):
         jerk, jerk_offset = rng.normal(size=(6, 3)), 3.0 * rng.normal(size=6)
@@ -172,7 +188,8 @@ def test_hinge_qp_returns_a_kkt_point_even_with_badly_scaled_rows(seed: int) -> 
         matrix = rng.normal(size=(30, 3))
         feasible_point = rng.normal(size=3)
         bound = matrix @ feasible_point + rng.uniform(0.0, 1.0, size=30)
-        result = solve_hinge_qp(jerk, jerk_offset, hinge, hinge_offset, matrix, bound, rng.normal(size=3))
+        result = solve_hinge_qp(jerk, jerk_offset, hinge, hinge_offset, matrix, bound, rng.normal(size=3),
+                                inner=inner)
         assert result.status == "optimal"
         residual = kkt_residual(result, jerk, jerk_offset, hinge, hinge_offset, matrix, bound)
         scale = 1.0 + np.abs(hinge).max() ** 2 + np.abs(result.multipliers).max()
@@ -184,3 +201,80 @@ def test_hinge_qp_returns_a_kkt_point_even_with_badly_scaled_rows(seed: int) -> 
             return float(np.sum((jerk @ z + jerk_offset) ** 2)
                          + np.sum(np.maximum(hinge @ z + hinge_offset, 0.0) ** 2))
         assert objective(result.z) <= objective(feasible_point) * (1.0 + 1e-12)
+
+
+def captured_inner_qps(monkeypatch) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """The frozen-hinge-set QPs the planner solves on real plans (both TTC models, the bundled cases and
+    a few random lane changes of the benchmark's kind), captured as (K, k, A, b)."""
+    from cosim.planning.cases import consecutive, half_lane, lane_change_jerk, overtaking_case
+
+    captured = []
+    solve = active_set_qp._inner_solver("goldfarb-idnani")
+
+    def recording(factor, offset, matrix, bound, **options):  # noqa: ANN001, ANN202
+        captured.append((factor.copy(), offset.copy(), matrix.copy(), bound.copy()))
+        return solve(factor, offset, matrix, bound, **options)
+
+    monkeypatch.setattr(active_set_qp, "_inner_solver", lambda name: recording)
+    rng = np.random.default_rng(5)
+    requests = [(case.request, case.parameters) for case in
+                [consecutive(), overtaking_case(), half_lane(), *lane_change_jerk()]]
+    for _ in range(12):  # as benchmarks/plan_speed.py draws them
+        speed, side = rng.uniform(12.0, 30.0), rng.choice([-1.0, 1.0])
+        obstacles = tuple(ObstacleState(s=rng.uniform(-60.0, 60.0), d=rng.choice([0.0, 3.5 * side]),
+                                        speed=max(0.0, speed + rng.normal(0.0, 4.0)))
+                          for _ in range(rng.integers(1, 7)))
+        requests.append((PlanRequest(EgoState(speed=speed), lane_change(3.5 * side, rng.uniform(3.0, 6.0)), obstacles),
+                         PlannerParameters()))
+    for model in ("clearance", "euclidean"):
+        for request, parameters in requests:
+            try:
+                make_planner("ttc-double-quintic", parameters.replace(ttc_model=model)).plan(request)
+            except Exception:  # noqa: BLE001 - an infeasible plan still solved its QPs
+                pass
+    return captured
+
+
+def test_the_planners_own_qps_are_solved_to_their_kkt_conditions(monkeypatch) -> None:
+    """The hand-written Goldfarb-Idnani inner solver on the QPs of real plans: optimal points meet the KKT
+    conditions of min ||K z + k||^2 s.t. A z <= b; infeasible ones have no point within the bounds' reach."""
+    qps = captured_inner_qps(monkeypatch)
+    statuses = {"optimal": 0, "infeasible": 0}
+    for factor, offset, matrix, bound in qps:
+        result = solve_least_squares_qp(factor, offset, matrix, bound)
+        statuses[result.status] += 1
+        if result.z is None:
+            continue
+        empty = np.zeros((0, factor.shape[1]))
+        residual = kkt_residual(result, factor, offset, empty, np.zeros(0), matrix, bound)
+        scale = 1.0 + np.abs(factor).max() ** 2 * (1.0 + np.abs(result.z).max()) + np.abs(result.multipliers).max()
+        assert residual["primal"] <= 1e-8 * (1.0 + np.abs(bound[np.isfinite(bound)]).max())
+        assert residual["dual"] == 0.0
+        assert residual["stationarity"] <= 1e-8 * scale and residual["complementarity"] <= 1e-8 * scale
+    assert len(qps) > 100 and min(statuses.values()) > 10  # both outcomes occur on real plans
+
+
+def test_daqp_and_the_hand_written_solver_agree_on_the_planners_own_qps(monkeypatch) -> None:
+    """DAQP (optional, solve_hinge_qp(..., inner="daqp")) against the hand-written Goldfarb-Idnani method on
+    the QPs of real plans: the same status, the same minimiser and multipliers (to 1e-9 relative)."""
+    daqp_or_skip()
+    qps = captured_inner_qps(monkeypatch)
+    statuses = set()
+    for factor, offset, matrix, bound in qps:
+        reference = solve_least_squares_qp(factor, offset, matrix, bound)
+        result = solve_least_squares_qp_daqp(factor, offset, matrix, bound)
+        assert result.status == reference.status
+        statuses.add(result.status)
+        if reference.z is None:
+            continue
+        scale = 1.0 + np.max(np.abs(reference.z))
+        assert np.max(np.abs(result.z - reference.z)) <= 1e-9 * scale
+        assert np.max(np.abs(result.multipliers - reference.multipliers)) <= \
+            1e-9 * (1.0 + np.max(np.abs(reference.multipliers)))
+    assert len(qps) > 100 and statuses == {"optimal", "infeasible"}  # both outcomes were compared
+
+
+def test_unknown_inner_solver_is_rejected() -> None:
+    with pytest.raises(ValueError, match="inner QP solver"):
+        solve_hinge_qp(np.eye(3), np.zeros(3), np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)), np.zeros(0),
+                       np.zeros(3), inner="simplex")

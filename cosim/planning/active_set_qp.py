@@ -32,6 +32,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+try:  # optional (not a dependency): DAQP, an MIT-licensed dual active-set QP solver in C, as the inner solver
+    import daqp  # of the finite-Newton loop when asked for (solve_hinge_qp(..., inner="daqp"))
+except ImportError:  # pragma: no cover
+    daqp = None
+
 FEASIBILITY_TOLERANCE = 1e-10   # largest accepted violation of a unit-norm row, relative to the size
                                 # of the unconstrained minimiser in the scaled coordinates (see below)
 DEPENDENCE_TOLERANCE = 1e-12    # squared norm of a unit normal's part outside the active span below which
@@ -125,19 +130,66 @@ def solve_least_squares_qp(factor: np.ndarray, offset: np.ndarray, matrix: np.nd
     return QpSolution(None, "max_iterations", np.zeros(rows), max_iterations)
 
 
+def solve_least_squares_qp_daqp(factor: np.ndarray, offset: np.ndarray, matrix: np.ndarray, bound: np.ndarray,
+                                *, tolerance: float = FEASIBILITY_TOLERANCE) -> QpSolution:
+    """The problem of :func:`solve_least_squares_qp`, solved by DAQP (Arnström, Bemporad & Axehill, IEEE TAC
+    2022; a dual active-set method in C) in the same coordinates: y = T z of the QR factor K = Q T, the rows
+    A T^-1 scaled to unit norm, so the Hessian DAQP factorises is 2 I whatever the conditioning of K (safety
+    rows of the Euclidean TTC model can be 1e8 times larger than the jerk rows). Same tolerance, same
+    multipliers (for ||K z + k||^2 and the rows as given). Optional (the daqp package); cross-checked against
+    :func:`solve_least_squares_qp` on the planner's own QPs (tests/test_planning_oracles.py)."""
+    rows, n = matrix.shape
+    orthogonal, triangular = np.linalg.qr(factor)
+    diagonal = np.abs(np.diag(triangular))
+    if diagonal.size < n or diagonal.min() <= RANK_TOLERANCE * max(float(diagonal.max(initial=0.0)), 1.0):
+        ridge = RANK_TOLERANCE * max(float(np.max(np.abs(factor), initial=0.0)), 1.0)
+        factor, offset = np.vstack([factor, ridge * np.eye(n)]), np.concatenate([offset, np.zeros(n)])
+        orthogonal, triangular = np.linalg.qr(factor)
+    centre = orthogonal.T @ offset
+    scaled = np.linalg.solve(triangular.T, matrix.T).T         # A T^-1: the rows of A in y coordinates
+    norms = np.sqrt(np.einsum("ij,ij->i", scaled, scaled))
+    nonzero = norms > 0.0
+    if np.any(~nonzero & (bound < -tolerance)):
+        return QpSolution(None, "infeasible", np.zeros(rows), 0)
+    accepted = tolerance * (1.0 + float(np.max(np.abs(centre), initial=0.0)))
+    kept = np.flatnonzero(nonzero & np.isfinite(bound))
+    safe = norms[kept]
+    normals = np.ascontiguousarray(scaled[kept] / safe[:, None])
+    limits = bound[kept] / safe
+    y, _, flag, info = daqp.solve(_TWO_IDENTITY[n], 2.0 * centre, normals, limits, np.full(kept.size, -_DAQP_INF),
+                                  np.zeros(kept.size, dtype=np.int32), primal_tol=accepted)
+    if flag != 1:
+        status = "infeasible" if flag == -1 else f"daqp_exitflag_{flag}"
+        return QpSolution(None, status, np.zeros(rows), int(info["iterations"]))
+    multipliers = np.zeros(rows)
+    multipliers[kept] = np.maximum(np.asarray(info["lam"])[: kept.size], 0.0) / safe
+    return QpSolution(np.linalg.solve(triangular, y), "optimal", multipliers, int(info["iterations"]))
+
+
+_TWO_IDENTITY = {n: 2.0 * np.eye(n) for n in range(1, 7)}
+_DAQP_INF = 1e30  # DAQP reads a bound of this size as absent
+
+
 def solve_hinge_qp(jerk_matrix: np.ndarray, jerk_offset: np.ndarray, hinge_matrix: np.ndarray,
                    hinge_offset: np.ndarray, matrix: np.ndarray, bound: np.ndarray, start: np.ndarray,
-                   *, tolerance: float = FEASIBILITY_TOLERANCE) -> QpSolution:
+                   *, tolerance: float = FEASIBILITY_TOLERANCE, inner: str = "goldfarb-idnani") -> QpSolution:
     """min ||R z + r||^2 + ||(G z + g)_+||^2 s.t. A z <= b (finite Newton, see module docstring).
 
     ``start`` only chooses the first frozen hinge set (the rows positive there); it need not be feasible.
+    ``inner``: the solver of each frozen-set QP, "goldfarb-idnani" (:func:`solve_least_squares_qp`, the default)
+    or "daqp" (:func:`solve_least_squares_qp_daqp`; the daqp package must be installed). Measured on the
+    benchmark's plans (benchmarks/plan_speed.py, seed 7, CPU time, paired case by case): DAQP solves the
+    planner's inner QPs about 35 % faster (the same minimisers to 6e-16), which is 1 % of a plan on average
+    and 3 % of the slowest 5 % of plans: the QP is not where a plan's time goes, so it is not the default and
+    not a dependency.
     """
+    solve_model = _inner_solver(inner)
     positive = hinge_matrix @ start + hinge_offset > 0.0
     z: np.ndarray | None = None
     for iteration in range(1, MAX_NEWTON_STEPS + 1):
         factor = np.vstack([jerk_matrix, hinge_matrix[positive]])
         offset = np.concatenate([jerk_offset, hinge_offset[positive]])
-        model = solve_least_squares_qp(factor, offset, matrix, bound, tolerance=tolerance)
+        model = solve_model(factor, offset, matrix, bound, tolerance=tolerance)
         if model.z is None:
             return QpSolution(None, model.status, model.multipliers, iteration)
         length = 1.0
@@ -161,6 +213,16 @@ def solve_hinge_qp(jerk_matrix: np.ndarray, jerk_offset: np.ndarray, hinge_matri
         z, positive = candidate, now_positive
     assert z is not None
     return QpSolution(z, "optimal_inaccurate", np.zeros(matrix.shape[0]), MAX_NEWTON_STEPS)
+
+
+def _inner_solver(name: str):  # noqa: ANN202 (one of the two least-squares QP solvers)
+    if name == "daqp":
+        if daqp is None:
+            raise ImportError("the daqp package is not installed (pip install daqp)")
+        return solve_least_squares_qp_daqp
+    if name == "goldfarb-idnani":
+        return solve_least_squares_qp
+    raise ValueError(f"unknown inner QP solver {name!r} (expected goldfarb-idnani or daqp)")
 
 
 def _objective(z: np.ndarray, jerk_matrix: np.ndarray, jerk_offset: np.ndarray, hinge_matrix: np.ndarray,
@@ -218,4 +280,4 @@ def kkt_residual(solution: QpSolution, jerk_matrix: np.ndarray, jerk_offset: np.
     }
 
 
-__all__ = ["QpSolution", "kkt_residual", "solve_hinge_qp", "solve_least_squares_qp"]
+__all__ = ["QpSolution", "kkt_residual", "solve_hinge_qp", "solve_least_squares_qp", "solve_least_squares_qp_daqp"]

@@ -68,3 +68,33 @@ def predict(obstacle: ObstacleState, times: np.ndarray) -> PredictedMotion:
     d = obstacle.d + obstacle.lateral_speed * t
     vd = np.full_like(t, obstacle.lateral_speed)
     return PredictedMotion(t, s, d, vs, vd)
+
+
+def predict_many(obstacles: tuple[ObstacleState, ...] | list[ObstacleState],
+                 times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(s, d, vs, vd) of every obstacle at ``times``, each (obstacles, times): :func:`predict` for all of them
+    at once, with the same operations element by element (so the same numbers)."""
+    t = np.asarray(times, dtype=float).reshape(-1)[None, :]
+    m = len(obstacles)
+    if m == 0:
+        empty = np.zeros((0, t.size))
+        return empty, empty.copy(), empty.copy(), empty.copy()
+    column = (lambda values: np.array(values, dtype=float)[:, None])  # noqa: E731
+    v0, a = column([o.speed for o in obstacles]), column([o.acceleration for o in obstacles])
+    clips = []
+    for o in obstacles:
+        if o.acceleration > 0:
+            clip = (o.max_speed - o.speed) / o.acceleration
+        elif o.acceleration < 0:
+            clip = o.speed / -o.acceleration
+        else:
+            clip = np.inf
+        clips.append(max(clip, 0.0))
+    t_clip = column(clips)
+    v_clip = np.where(np.isfinite(t_clip), v0 + a * np.where(np.isfinite(t_clip), t_clip, 0.0), v0)
+    tc = np.minimum(t, t_clip)
+    s = column([o.s for o in obstacles]) + v0 * tc + 0.5 * a * tc ** 2 + np.maximum(t - t_clip, 0.0) * v_clip
+    vs = np.where(t > t_clip, v_clip, v0 + a * tc)
+    lateral = column([o.lateral_speed for o in obstacles])
+    d = column([o.d for o in obstacles]) + lateral * t
+    return s, d, vs, np.broadcast_to(lateral, s.shape).copy()

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cosim.planning.obstacles import ObstacleState, predict
+from cosim.planning.obstacles import ObstacleState, predict_many
 from cosim.planning.parameters import PlannerParameters
 from cosim.planning.trajectory import PiecewisePolynomial
 
@@ -46,10 +46,8 @@ class SampledMotion:
 def sample_motion(longitudinal: PiecewisePolynomial, obstacles: tuple[ObstacleState, ...],
                   times: np.ndarray) -> SampledMotion:
     """The ego speed plan and the constant-acceleration obstacle predictions at ``times`` [s]."""
-    predictions = [predict(o, times) for o in obstacles]
-    shape = (len(obstacles), times.size)
-    stacked = (np.array([getattr(p, name) for p in predictions]).reshape(shape) for name in ("s", "d", "vs", "vd"))
-    return SampledMotion(longitudinal.evaluate(times, 0), longitudinal.evaluate(times, 1), *stacked)
+    return SampledMotion(longitudinal.evaluate(times, 0), longitudinal.evaluate(times, 1),
+                         *predict_many(obstacles, times))
 
 
 def longitudinal_urgency(parameters: PlannerParameters, motion: SampledMotion, ego_length: float,

@@ -52,7 +52,7 @@ from typing import Callable
 import numpy as np
 
 from cosim.errors import PlanningError
-from cosim.planning.obstacles import ObstacleState, predict
+from cosim.planning.obstacles import ObstacleState, predict_many
 from cosim.planning.parameters import PlannerParameters
 from cosim.planning.polynomials import jerk_gram
 from cosim.planning.speed_profiles import LongitudinalBounds, SpeedChange, evaluate_changes, speed_change
@@ -144,9 +144,7 @@ def make_window(obstacles: tuple[ObstacleState, ...], start_s: float, span_s: fl
     count = int(math.ceil(span_s / dt - 1e-9)) + 1
     times = start_s + dt * np.arange(count)
     m = len(obstacles)
-    motion = [predict(o, times) for o in obstacles]
-    stack = (lambda name: np.array([getattr(p, name) for p in motion]).reshape(m, count))  # noqa: E731
-    os_, od, ovs, ovd = stack("s"), stack("d"), stack("vs"), stack("vd")
+    os_, od, ovs, ovd = predict_many(obstacles, times)
     lengths = np.array([o.length for o in obstacles]).reshape(m)
     widths = np.array([o.width for o in obstacles]).reshape(m)
     heading = np.arctan2(ovd, np.maximum(ovs, 1e-9))
@@ -208,7 +206,7 @@ def body_half_width(length: float, width: float, lateral_speed: np.ndarray, spee
     heading along its velocity (``speed`` along the lane, ``lateral_speed`` across, [m/s]):
     (L sin a + W cos a) / 2 with a = atan2(|vd|, max(v, 1e-9)), written without the trigonometry."""
     across, along = np.abs(lateral_speed), np.maximum(speed, 1e-9)
-    return 0.5 * (length * across + width * along) / np.hypot(across, along)
+    return 0.5 * (length * across + width * along) / np.sqrt(across * across + along * along)
 
 
 def evaluate(window: Window, parameters: PlannerParameters, ego_length: float, ego_width: float,
