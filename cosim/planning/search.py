@@ -267,12 +267,13 @@ class _Longitudinal:
                    window.obstacle_d.ravel()[kept], window.obstacle_vd.ravel()[kept],
                    window.half_width.ravel()[kept], window.widths[kept // n], np.cumsum(at_start, axis=1), after)
 
-    def floor(self, shifts: np.ndarray, end_index: int) -> np.ndarray:
-        """(D, P) lower bound of the shortfall integral [s] of each (delay, speed plan) pair of a transition whose
-        lateral motion is at rest at its target from sample ``end_index`` on (undelayed): the samples before
-        the delay ends and after the motion ends, where the ego's offset is known whatever the shape."""
-        ends = np.minimum(shifts + end_index, self.before.shape[1])
-        return (self.before[:, shifts] + self.after[:, ends]).T
+    def floor(self, shifts: np.ndarray, end_index: np.ndarray) -> np.ndarray:
+        """(durations, D, P) lower bound of the shortfall integral [s] of each (delay, speed plan) pair of the
+        transitions whose lateral motion is at rest at its target from sample ``end_index`` (one per duration)
+        on (undelayed): the samples before the delay ends and after the motion ends, where the ego's offset
+        is known whatever the shape."""
+        ends = np.minimum(shifts[None, :] + np.asarray(end_index)[:, None], self.before.shape[1])   # (T, D)
+        return self.before[:, shifts].T[None] + np.moveaxis(self.after[:, ends], 0, -1)
 
     def combine(self, window: Window, parameters: PlannerParameters, ego_length: float, ego_width: float,
                 shape: "_Shape") -> tuple[np.ndarray, np.ndarray]:
@@ -393,21 +394,20 @@ class TransitionSearch:
         # lower bounds from the cheap shapes; the planner's own shape only for the durations evaluated
         pieces = [self.bound_shape(spec.lateral, spec.target_d, T) for T in durations]
         jerk_terms = np.array([p.lambda_jerk * jerk_integral(ps) / j_nom for ps in pieces])
-        delay_values = np.array(delays)
-        # lower bounds (every term but the safety term, which is >= 0), per duration: (delays, changes)
-        bounds = [jerk_terms[ti] + lon_terms[None, :]
-                  + (time_weight(p) * (delay_values[:, None] + T) + p.lambda_progress * lost[None, :]) / spec.nominal_s
-                  for ti, T in enumerate(durations)]
+        delay_values, duration_values = np.array(delays), np.array(durations)
+        # lower bounds (every term but the safety term, which is >= 0): (durations, delays, changes)
+        bounds = jerk_terms[:, None, None] + lon_terms[None, None, :] \
+            + (time_weight(p) * (delay_values[None, :, None] + duration_values[:, None, None])
+               + p.lambda_progress * lost[None, None, :]) / spec.nominal_s
         shifts = [int(round(d / dt)) for d in delays]
         # tighter lower bounds (pruning only): the safety term's part that no lateral shape avoids
-        floors = [bounds[ti] + (1.0 - FLOOR_TOLERANCE) * p.lambda_ttc
-                  * longitudinal.floor(np.array(shifts), int(math.floor(T / dt + 1e-6)) + 1)
-                  for ti, T in enumerate(durations)]
+        ends = np.floor(duration_values / dt + 1e-6).astype(int) + 1
+        floors = bounds + (1.0 - FLOOR_TOLERANCE) * p.lambda_ttc * longitudinal.floor(np.array(shifts), ends)
         # the speed plans whose lowest speed makes the curvature bound tighter than a_max somewhere
         lowest = speed_v.min(axis=1)
         tight = np.flatnonzero(p.max_curvature_1_m * np.maximum(lowest, MIN_CURVATURE_SPEED) ** 2
                                < p.max_lat_acc_m_s2)
-        ordered = sorted(range(len(durations)), key=lambda k: float(bounds[k].min()))
+        ordered = np.argsort(bounds.reshape(len(durations), -1).min(axis=1), kind="stable")
         best: tuple[float, int, int, int, float] | None = None   # (cost, duration, delay, change, shortfall)
         fallback: tuple[float, float, int, int, int, float] | None = None  # fewest contacts, then cost
         evaluated = admissible = 0
