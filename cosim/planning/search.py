@@ -37,9 +37,17 @@ changes" (the paper's recommendation, section 5), and the default lambda_T = 5 l
 optimal duration when nothing else is active (d/dT (T_nom/T)^5 = -5 / T_nom at T_nom).
 
 **Search.** Jerk, time and longitudinal terms are known without looking at any obstacle and the safety
-term is >= 0, so they are an exact *lower bound*; candidates are evaluated in batches in order of it and
-the search stops when the next bound reaches the best cost found (branch and bound). The result is the
-exact minimiser over the candidate set.
+term is >= 0, so they are an exact *lower bound*; candidates are evaluated in batches (one duration at a
+time) in order of it and the search stops when the next bound reaches the best cost found (branch and
+bound). A tighter bound prunes within that order: the part of the safety term that no lateral shape avoids
+(the samples at the start offset before the delay ends and at the target offset after the motion ends,
+where the ego's offset is known; cumulative sums per speed plan), so a duration whose every candidate is
+already too dear is skipped before its shape is made. The result is the exact minimiser over the candidate
+set.
+
+**Cost of the evaluation.** Only the (obstacle, sample) pairs where some speed plan has a shortfall or a
+contact along the lane are kept for the lateral part (elsewhere every candidate contributes exactly zero),
+so one duration's (delay, speed plan) table is two small matrix products over those pairs.
 """
 
 from __future__ import annotations
