@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 
 import numpy as np
 import pytest
 
+from cosim.errors import PlanningError
 from cosim.planning import active_set_qp
 from cosim.planning.active_set_qp import (kkt_residual, solve_hinge_qp, solve_least_squares_qp,
                                           solve_least_squares_qp_daqp)
@@ -228,10 +230,8 @@ def captured_inner_qps(monkeypatch) -> list[tuple[np.ndarray, np.ndarray, np.nda
                          PlannerParameters()))
     for model in ("clearance", "euclidean"):
         for request, parameters in requests:
-            try:
+            with contextlib.suppress(PlanningError):  # a plan the search cannot make still solved its QPs
                 make_planner("ttc-double-quintic", parameters.replace(ttc_model=model)).plan(request)
-            except Exception:  # noqa: BLE001 - an infeasible plan still solved its QPs
-                pass
     return captured
 
 
