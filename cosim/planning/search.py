@@ -224,7 +224,15 @@ def evaluate(window: Window, parameters: PlannerParameters, ego_length: float, e
     count = s.shape[0]
     if window.obstacle_s.shape[0] == 0:
         return Evaluation(np.zeros(count), np.full(count, np.inf), np.full(count, -1))
-    ttc, weighted, contact_long = _longitudinal_terms(window, parameters, ego_length, ego_width, s, vs)
+    longitudinal = _longitudinal_terms(window, parameters, ego_length, ego_width, s, vs)
+    return _evaluate_lateral(window, parameters, ego_length, ego_width, longitudinal, d, vs, vd)
+
+
+def _evaluate_lateral(window: Window, parameters: PlannerParameters, ego_length: float, ego_width: float,
+                      longitudinal: tuple[np.ndarray, np.ndarray, np.ndarray], d: np.ndarray, vs: np.ndarray,
+                      vd: np.ndarray) -> Evaluation:
+    """:func:`evaluate` given the speed plans' part (:func:`_longitudinal_terms` of ``vs`` and its s)."""
+    ttc, weighted, contact_long = longitudinal
     overlap, contact_lat = _lateral_terms(window, parameters, ego_length, ego_width, d, vd, vs)
     integral = np.einsum("cmn,cmn->c", overlap, weighted)
     min_ttc = np.where(overlap > 0.0, ttc, np.inf).min(axis=(1, 2))
@@ -287,10 +295,10 @@ class _Longitudinal:
                 shape: "_Shape") -> tuple[np.ndarray, np.ndarray]:
         """(shortfall integral [s], contact samples) of every (delay, speed plan) pair, each (D, P): the
         definitions of :func:`_lateral_terms` at the kept pairs."""
-        count = (shape.delayed_d.shape[0], self.weighted.shape[0])
+        count = (shape.shifts.size, self.weighted.shape[0])
         if self.samples.size == 0:
             return np.zeros(count), np.zeros(count)
-        d, vd = shape.delayed_d[:, self.samples], shape.delayed_vd[:, self.samples]   # (D, K)
+        d, vd = shape.rows(self.samples)   # (D, K)
         dd = np.abs(self.obstacle_d[None] - d)
         overlap = dd < 0.5 * (ego_width + self.width[None])
         half_width = body_half_width(ego_length, ego_width, vd, self.lowest_speed[None])
@@ -353,6 +361,7 @@ class TransitionSearch:
         self.bound_shape = bound_shape or shape
         self.unavoidable = unavoidable
         self._windows: dict[TransitionSpec, Window] = {}  # the window of each transition searched
+        self._speed_terms: dict = {}  # (spec, speed change) -> its speed plan's terms, for evaluate_pieces
         self.shape_is_bounded = shape_is_bounded
         self.obstacles = obstacles
         self.ego_length, self.ego_width = ego_length, ego_width
@@ -498,9 +507,19 @@ class TransitionSearch:
         dt = p.sample_dt_s
         window = self.window(spec)
         shape = _Shape.of(pieces, window.times.size, dt, [int(round(delay / dt))])
-        tau = window.times - spec.speed_start_s
-        result = evaluate(window, p, self.ego_length, self.ego_width, change.evaluate(tau)[None], shape.delayed_d,
-                          change.evaluate(tau, 1)[None], shape.delayed_vd)
+        key = (spec, change)
+        if key not in self._speed_terms:  # the refinements of one choice share its speed plan
+            tau = window.times - spec.speed_start_s
+            s, vs = change.evaluate(tau)[None], change.evaluate(tau, 1)[None]
+            terms = _longitudinal_terms(window, p, self.ego_length, self.ego_width, s, vs) \
+                if window.obstacle_s.shape[0] else None
+            self._speed_terms = {key: (vs, terms)}
+        vs, speed_terms = self._speed_terms[key]
+        if speed_terms is None:
+            result = Evaluation(np.zeros(1), np.full(1, np.inf), np.full(1, -1))
+        else:
+            result = _evaluate_lateral(window, p, self.ego_length, self.ego_width, speed_terms, shape.delayed_d, vs,
+                                       shape.delayed_vd)
         j_nom = nominal_jerk(spec.target_d - spec.lateral[0], spec.nominal_s)
         shortfall = float(result.shortfall[0])
         terms = CostTerms(p.lambda_jerk * jerk_integral(pieces) / j_nom, p.lambda_ttc * shortfall, reference.terms.time,
@@ -624,17 +643,31 @@ _COMFORT_VALUES: dict[tuple[tuple[float, bytes], ...], tuple[np.ndarray, np.ndar
 
 @dataclass(frozen=True)
 class _Shape:
-    """One transition shape sampled on the window grid, delayed by each of the candidate shifts (rows)."""
+    """One transition shape sampled on the window grid, delayed by each of the candidate shifts (rows); the
+    delayed rows are made only where they are read (:meth:`rows`), or whole (:attr:`delayed_d`)."""
 
-    delayed_d: np.ndarray    # (delays, n) [m]
-    delayed_vd: np.ndarray   # (delays, n) [m/s]
+    d: np.ndarray            # (n,) [m] undelayed
+    vd: np.ndarray           # (n,) [m/s]
+    shifts: np.ndarray       # (delays,) samples
 
     @classmethod
     def of(cls, pieces: list[Piece], n: int, dt: float, shifts: list[int]) -> "_Shape":
         d, vd = _evaluate_pieces(pieces, dt * np.arange(n), (0, 1))
-        # a delayed shape starts at rest (only rest states are delayed), so repeating sample 0 is exact
-        index = np.maximum(np.arange(n)[None, :] - np.asarray(shifts)[:, None], 0)
-        return cls(d[index], vd[index])
+        return cls(d, vd, np.asarray(shifts))
+
+    def rows(self, samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(d, vd) of every delayed row at the given sample indices, each (delays, len(samples)). A delayed
+        shape starts at rest (only rest states are delayed), so repeating sample 0 is exact."""
+        index = np.maximum(samples[None, :] - self.shifts[:, None], 0)
+        return self.d[index], self.vd[index]
+
+    @property
+    def delayed_d(self) -> np.ndarray:
+        return self.rows(np.arange(self.d.size))[0]
+
+    @property
+    def delayed_vd(self) -> np.ndarray:
+        return self.rows(np.arange(self.d.size))[1]
 
 
 __all__ = ["Choice", "CostTerms", "TransitionSearch", "TransitionSpec", "evaluate", "jerk_integral",
