@@ -541,29 +541,38 @@ class TransitionSearch:
         return (shape.acc[None, :] <= p.max_curvature_1_m * speed ** 2).all(axis=1)
 
 
-def _evaluate_pieces(pieces: list[Piece], times: np.ndarray, orders: tuple[int, ...]) -> list[np.ndarray]:
+def _evaluate_pieces(pieces: list[Piece], times: np.ndarray, orders: tuple[int, ...],
+                     sorted_times: bool = False) -> list[np.ndarray]:
     """Derivatives of consecutive pieces starting at 0 at ``times`` [s] (held after the end: position kept,
     derivatives 0), as :meth:`PiecewisePolynomial.evaluate` but without its generality: one power matrix per
-    piece and one product per order (the search calls this for every duration it evaluates)."""
-    out = [np.zeros_like(times) for _ in orders]
+    piece and one product per order (the search calls this for every duration it evaluates).
+    ``sorted_times``: the times increase, so each piece's samples are a slice (found by bisection) rather
+    than a mask; the same samples either way."""
+    out = [np.zeros(times.shape) for _ in orders]
     start = 0.0
     count = len(pieces)
     for index, (duration, c) in enumerate(pieces):
         end = start + duration
-        if count == 1:
-            mask = times <= end
+        last = index == count - 1
+        if sorted_times:
+            first = 0 if count == 1 else int(np.searchsorted(times, start, side="left"))
+            stop = int(np.searchsorted(times, end, side="right" if last else "left"))
+            inside: slice | np.ndarray = slice(first, stop)
+        elif count == 1:
+            inside = times <= end
         else:
-            mask = (times >= start) & ((times <= end) if index == count - 1 else (times < end))
-        u = (times[mask] - start) / duration
+            inside = (times >= start) & ((times <= end) if last else (times < end))
+        u = (times[inside] - start) / duration
         powers = u[:, None] ** _EXPONENTS[: c.size]
         for slot, order in enumerate(orders):
             if order < c.size:
-                out[slot][mask] = powers[:, : c.size - order] @ (c[order:] * _DERIVATIVE_FACTORS[order, order: c.size]) \
+                out[slot][inside] = powers[:, : c.size - order] @ (c[order:] * _DERIVATIVE_FACTORS[order, order: c.size]) \
                     / duration ** order
         start = end
-    after = times > start
-    if 0 in orders and np.any(after):
-        out[orders.index(0)][after] = float(np.sum(pieces[-1][1]))
+    if 0 in orders:
+        after = slice(int(np.searchsorted(times, start, side="right")), None) if sorted_times else times > start
+        if times[after].size:
+            out[orders.index(0)][after] = float(np.sum(pieces[-1][1]))
     return out
 
 
@@ -627,7 +636,7 @@ def comfort_values(pieces: list[Piece], times: np.ndarray | None = None) -> tupl
     key = tuple((duration, c.tobytes()) for duration, c in pieces)
     found = _COMFORT_VALUES.get(key)
     if found is None:
-        acc, jerk = _evaluate_pieces(pieces, comfort_times(pieces), (2, 3))
+        acc, jerk = _evaluate_pieces(pieces, comfort_times(pieces), (2, 3), sorted_times=True)
         found = (np.abs(acc), np.abs(jerk))
         for array in found:
             array.flags.writeable = False
@@ -652,7 +661,7 @@ class _Shape:
 
     @classmethod
     def of(cls, pieces: list[Piece], n: int, dt: float, shifts: list[int]) -> "_Shape":
-        d, vd = _evaluate_pieces(pieces, dt * np.arange(n), (0, 1))
+        d, vd = _evaluate_pieces(pieces, dt * np.arange(n), (0, 1), sorted_times=True)
         return cls(d, vd, np.asarray(shifts))
 
     def rows(self, samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
