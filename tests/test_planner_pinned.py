@@ -15,13 +15,16 @@ import pytest
 
 from cosim.planning import make_planner
 from cosim.planning import search
-from cosim.planning.cases import ABLATION, consecutive, half_lane, lane_change_jerk, overtaking_case
+from cosim.planning.cases import consecutive, half_lane, lane_change_jerk, overtaking_case
 from cosim.planning.trajectory import PiecewisePolynomial
+
+
+CONFIGS = ("baseline", "conservative-ttc", "aggressive-ttc", "large-safe-distance", "fast-lane-change")  # section 6.3
 
 
 def bundled_cases() -> dict[str, object]:
     cases = {}
-    for config in ABLATION:
+    for config in CONFIGS:
         cases[f"consecutive/{config}"] = consecutive(config)
         cases[f"overtaking/{config}"] = overtaking_case(config)
     for case in lane_change_jerk():
@@ -136,7 +139,7 @@ def test_in_scenario_1_no_collision_free_candidate_closes_in_on_a_car_so_the_ttc
     assert all(math.isinf(ttc) for ttc in free)
     assert any(math.isfinite(ttc) for _, ok, ttc in found if not ok)  # the closing ones all collide
     reports = {config: make_planner("ttc-double-quintic", consecutive(config).parameters)
-               .plan(consecutive(config).request).report for config in ABLATION}
+               .plan(consecutive(config).request).report for config in CONFIGS}
     plan = (lambda r: (r.delays_s, r.durations_s, r.target_speeds_m_s, r.cost))  # noqa: E731
     assert plan(reports["conservative-ttc"]) == plan(reports["baseline"]) == plan(reports["aggressive-ttc"])
     assert plan(reports["large-safe-distance"]) != plan(reports["baseline"])
