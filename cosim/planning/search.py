@@ -37,9 +37,17 @@ changes" (the paper's recommendation, section 5), and the default lambda_T = 5 l
 optimal duration when nothing else is active (d/dT (T_nom/T)^5 = -5 / T_nom at T_nom).
 
 **Search.** Jerk, time and longitudinal terms are known without looking at any obstacle and the safety
-term is >= 0, so they are an exact *lower bound*; candidates are evaluated in batches in order of it and
-the search stops when the next bound reaches the best cost found (branch and bound). The result is the
-exact minimiser over the candidate set.
+term is >= 0, so they are an exact *lower bound*; candidates are evaluated in batches (one duration at a
+time) in order of it and the search stops when the next bound reaches the best cost found (branch and
+bound). A tighter bound prunes within that order: the part of the safety term that no lateral shape avoids
+(the samples at the start offset before the delay ends and at the target offset after the motion ends,
+where the ego's offset is known; cumulative sums per speed plan), so a duration whose every candidate is
+already too dear is skipped before its shape is made. The result is the exact minimiser over the candidate
+set.
+
+**Cost of the evaluation.** Only the (obstacle, sample) pairs where some speed plan has a shortfall or a
+contact along the lane are kept for the lateral part (elsewhere every candidate contributes exactly zero),
+so one duration's (delay, speed plan) table is two small matrix products over those pairs.
 """
 
 from __future__ import annotations
@@ -52,7 +60,7 @@ from typing import Callable
 import numpy as np
 
 from cosim.errors import PlanningError
-from cosim.planning.obstacles import ObstacleState, predict
+from cosim.planning.obstacles import ObstacleState, predict_many
 from cosim.planning.parameters import PlannerParameters
 from cosim.planning.polynomials import jerk_gram
 from cosim.planning.speed_profiles import LongitudinalBounds, SpeedChange, evaluate_changes, speed_change
@@ -66,6 +74,8 @@ COMFORT_POINTS = 41          # points per transition at which the comfort bounds
 MIN_CURVATURE_SPEED = 0.1    # [m/s] the curvature bound reads |d''| <= kappa_max max(v, 0.1)^2
 PRUNE = True                 # branch and bound (False: evaluate every candidate; for tests)
 REST = 1e-9                  # [m/s, m/s2] a lateral state this close to rest may be delayed
+OVERLAP_MARGIN_M = 1e-6      # [m] a shape's end points count as overlapping an obstacle only this far inside
+FLOOR_TOLERANCE = 1e-9       # relative: a pruning bound is lowered by this much against rounding
 
 
 @dataclass(frozen=True)
@@ -142,9 +152,7 @@ def make_window(obstacles: tuple[ObstacleState, ...], start_s: float, span_s: fl
     count = int(math.ceil(span_s / dt - 1e-9)) + 1
     times = start_s + dt * np.arange(count)
     m = len(obstacles)
-    motion = [predict(o, times) for o in obstacles]
-    stack = (lambda name: np.array([getattr(p, name) for p in motion]).reshape(m, count))  # noqa: E731
-    os_, od, ovs, ovd = stack("s"), stack("d"), stack("vs"), stack("vd")
+    os_, od, ovs, ovd = predict_many(obstacles, times)
     lengths = np.array([o.length for o in obstacles]).reshape(m)
     widths = np.array([o.width for o in obstacles]).reshape(m)
     heading = np.arctan2(ovd, np.maximum(ovs, 1e-9))
@@ -195,11 +203,18 @@ def _lateral_terms(window: Window, parameters: PlannerParameters, ego_length: fl
     lane), each of shape (D, m, n)."""
     dd = window.obstacle_d[None] - d[:, None]
     overlap = np.abs(dd) < 0.5 * (ego_width + window.widths[None, :, None])
-    heading = np.arctan2(np.abs(vd), np.maximum(speed, 1e-9))
-    half_width = 0.5 * (ego_length * np.sin(heading) + ego_width * np.cos(heading))
+    half_width = body_half_width(ego_length, ego_width, vd, speed)
     sweep = 0.5 * window.dt * np.abs(window.obstacle_vd[None] - vd[:, None])
     contact = np.abs(dd) < half_width[:, None] + window.half_width[None] + parameters.lateral_margin_m + sweep
     return overlap.astype(float), contact.astype(float)
+
+
+def body_half_width(length: float, width: float, lateral_speed: np.ndarray, speed: np.ndarray) -> np.ndarray:
+    """[m] Half-width across the lane of the lane-frame box covering a body of ``length`` x ``width`` [m]
+    heading along its velocity (``speed`` along the lane, ``lateral_speed`` across, [m/s]):
+    (L sin a + W cos a) / 2 with a = atan2(|vd|, max(v, 1e-9)), written without the trigonometry."""
+    across, along = np.abs(lateral_speed), np.maximum(speed, 1e-9)
+    return 0.5 * (length * across + width * along) / np.sqrt(across * across + along * along)
 
 
 def evaluate(window: Window, parameters: PlannerParameters, ego_length: float, ego_width: float,
@@ -209,7 +224,15 @@ def evaluate(window: Window, parameters: PlannerParameters, ego_length: float, e
     count = s.shape[0]
     if window.obstacle_s.shape[0] == 0:
         return Evaluation(np.zeros(count), np.full(count, np.inf), np.full(count, -1))
-    ttc, weighted, contact_long = _longitudinal_terms(window, parameters, ego_length, ego_width, s, vs)
+    longitudinal = _longitudinal_terms(window, parameters, ego_length, ego_width, s, vs)
+    return _evaluate_lateral(window, parameters, ego_length, ego_width, longitudinal, d, vs, vd)
+
+
+def _evaluate_lateral(window: Window, parameters: PlannerParameters, ego_length: float, ego_width: float,
+                      longitudinal: tuple[np.ndarray, np.ndarray, np.ndarray], d: np.ndarray, vs: np.ndarray,
+                      vd: np.ndarray) -> Evaluation:
+    """:func:`evaluate` given the speed plans' part (:func:`_longitudinal_terms` of ``vs`` and its s)."""
+    ttc, weighted, contact_long = longitudinal
     overlap, contact_lat = _lateral_terms(window, parameters, ego_length, ego_width, d, vd, vs)
     integral = np.einsum("cmn,cmn->c", overlap, weighted)
     min_ttc = np.where(overlap > 0.0, ttc, np.inf).min(axis=(1, 2))
@@ -220,30 +243,68 @@ def evaluate(window: Window, parameters: PlannerParameters, ego_length: float, e
 
 @dataclass(frozen=True)
 class _Longitudinal:
-    """The speed-plan part of every candidate of a transition (P plans on the window)."""
+    """The speed-plan part of every candidate of a transition (P plans on the window), kept only at the
+    (obstacle, sample) pairs where some plan has a shortfall or a contact along the lane: everywhere else
+    every candidate's contribution is exactly zero, whatever its lateral motion."""
 
-    weighted: np.ndarray      # (P, m, n) squared shortfall x quadrature weight where laterally overlapping
-    contact: np.ndarray       # (P, m, n) 1.0 where the boxes overlap along the lane
-    lowest_speed: np.ndarray  # (n,) [m/s] lowest speed of the plans (largest heading of a lateral motion)
+    weighted: np.ndarray      # (P, K) squared shortfall x quadrature weight (counts where laterally overlapping)
+    contact: np.ndarray       # (P, K) 1.0 where the boxes overlap along the lane
+    lowest_speed: np.ndarray  # (K,) [m/s] lowest speed of the plans (largest heading of a lateral motion)
+    samples: np.ndarray       # (K,) sample index of each kept pair
+    obstacle_d: np.ndarray    # (K,) [m] the obstacle's lateral offset there
+    obstacle_vd: np.ndarray   # (K,) [m/s] its lateral speed
+    half_width: np.ndarray    # (K,) [m] half-width of its covering box
+    width: np.ndarray         # (K,) [m] its body's width
+    before: np.ndarray        # (P, n) shortfall integral [s] over samples 0..k while the ego is at its start offset
+    after: np.ndarray         # (P, n + 1) ... over samples k..n-1 while it is at its target offset
 
     @classmethod
     def of(cls, window: Window, parameters: PlannerParameters, ego_length: float, ego_width: float,
-           s: np.ndarray, vs: np.ndarray) -> "_Longitudinal":
-        if window.obstacle_s.shape[0] == 0:
-            empty = np.zeros((s.shape[0], 0, s.shape[1]))
-            return cls(empty, empty, vs.min(axis=0))
+           s: np.ndarray, vs: np.ndarray, start_d: float, target_d: float) -> "_Longitudinal":
+        m, n = window.obstacle_s.shape
+        plans = s.shape[0]
+        if m == 0:
+            empty = np.zeros((plans, 0))
+            return cls(empty, empty, *(np.zeros(0) for _ in range(6)), np.zeros((plans, n)),
+                       np.zeros((plans, n + 1)))
         _, weighted, contact = _longitudinal_terms(window, parameters, ego_length, ego_width, s, vs)
-        return cls(weighted, contact, vs.min(axis=0))
+        # the part of the shortfall every lateral motion of the transition has: at its start offset before it
+        # starts, at its target offset after it ends (overlap judged OVERLAP_MARGIN_M inside the bodies' width,
+        # so that a shape's end points, exact to rounding, overlap wherever these do)
+        reach = 0.5 * (ego_width + window.widths)[:, None] - OVERLAP_MARGIN_M
+        at_start = np.einsum("pmn,mn->pn", weighted, np.abs(window.obstacle_d - start_d) < reach)
+        at_target = np.einsum("pmn,mn->pn", weighted, np.abs(window.obstacle_d - target_d) < reach)
+        after = np.zeros((plans, n + 1))
+        after[:, :n] = np.cumsum(at_target[:, ::-1], axis=1)[:, ::-1]
+        weighted, contact = weighted.reshape(plans, m * n), contact.reshape(plans, m * n)
+        kept = np.flatnonzero(np.any(weighted > 0.0, axis=0) | np.any(contact > 0.0, axis=0))
+        samples = kept % n
+        return cls(weighted[:, kept], contact[:, kept], vs.min(axis=0)[samples], samples,
+                   window.obstacle_d.ravel()[kept], window.obstacle_vd.ravel()[kept],
+                   window.half_width.ravel()[kept], window.widths[kept // n], np.cumsum(at_start, axis=1), after)
+
+    def floor(self, shifts: np.ndarray, end_index: np.ndarray) -> np.ndarray:
+        """(durations, D, P) lower bound of the shortfall integral [s] of each (delay, speed plan) pair of the
+        transitions whose lateral motion is at rest at its target from sample ``end_index`` (one per duration)
+        on (undelayed): the samples before the delay ends and after the motion ends, where the ego's offset
+        is known whatever the shape."""
+        ends = np.minimum(shifts[None, :] + np.asarray(end_index)[:, None], self.before.shape[1])   # (T, D)
+        return self.before[:, shifts].T[None] + np.moveaxis(self.after[:, ends], 0, -1)
 
     def combine(self, window: Window, parameters: PlannerParameters, ego_length: float, ego_width: float,
                 shape: "_Shape") -> tuple[np.ndarray, np.ndarray]:
-        """(shortfall integral [s], contact samples) of every (delay, speed plan) pair, each (D, P)."""
-        count = (shape.delayed_d.shape[0], self.weighted.shape[0])
-        if self.weighted.shape[1] == 0:
+        """(shortfall integral [s], contact samples) of every (delay, speed plan) pair, each (D, P): the
+        definitions of :func:`_lateral_terms` at the kept pairs."""
+        count = (shape.shifts.size, self.weighted.shape[0])
+        if self.samples.size == 0:
             return np.zeros(count), np.zeros(count)
-        overlap, contact = _lateral_terms(window, parameters, ego_length, ego_width, shape.delayed_d,
-                                          shape.delayed_vd, self.lowest_speed[None, :])
-        return (np.einsum("dmn,pmn->dp", overlap, self.weighted), np.einsum("dmn,pmn->dp", contact, self.contact))
+        d, vd = shape.rows(self.samples)   # (D, K)
+        dd = np.abs(self.obstacle_d[None] - d)
+        overlap = dd < 0.5 * (ego_width + self.width[None])
+        half_width = body_half_width(ego_length, ego_width, vd, self.lowest_speed[None])
+        sweep = 0.5 * window.dt * np.abs(self.obstacle_vd[None] - vd)
+        contact = dd < half_width + self.half_width[None] + parameters.lateral_margin_m + sweep
+        return overlap.astype(float) @ self.weighted.T, contact.astype(float) @ self.contact.T
 
 
 def nominal_jerk(displacement: float, nominal_s: float) -> float:
@@ -300,6 +361,7 @@ class TransitionSearch:
         self.bound_shape = bound_shape or shape
         self.unavoidable = unavoidable
         self._windows: dict[TransitionSpec, Window] = {}  # the window of each transition searched
+        self._speed_terms: dict = {}  # (spec, speed change) -> its speed plan's terms, for evaluate_pieces
         self.shape_is_bounded = shape_is_bounded
         self.obstacles = obstacles
         self.ego_length, self.ego_width = ego_length, ego_width
@@ -338,7 +400,8 @@ class TransitionSearch:
         n = window.times.size
         tau = window.times - spec.speed_start_s
         speed_s, speed_v = evaluate_changes(changes, tau)                    # (P, n)
-        longitudinal = _Longitudinal.of(window, p, self.ego_length, self.ego_width, speed_s, speed_v)
+        longitudinal = _Longitudinal.of(window, p, self.ego_length, self.ego_width, speed_s, speed_v,
+                                        spec.lateral[0], spec.target_d)
         j_nom = nominal_jerk(spec.target_d - spec.lateral[0], spec.nominal_s)
         desired = max(spec.desired_speed_m_s, MIN_CURVATURE_SPEED)
         # progress lost over the window against the desired speed (driving faster than it earns nothing)
@@ -348,29 +411,41 @@ class TransitionSearch:
         # lower bounds from the cheap shapes; the planner's own shape only for the durations evaluated
         pieces = [self.bound_shape(spec.lateral, spec.target_d, T) for T in durations]
         jerk_terms = np.array([p.lambda_jerk * jerk_integral(ps) / j_nom for ps in pieces])
-        delay_values = np.array(delays)
-        # lower bounds (every term but the safety term, which is >= 0), per duration: (delays, changes)
-        bounds = [jerk_terms[ti] + lon_terms[None, :]
-                  + (time_weight(p) * (delay_values[:, None] + T) + p.lambda_progress * lost[None, :]) / spec.nominal_s
-                  for ti, T in enumerate(durations)]
+        delay_values, duration_values = np.array(delays), np.array(durations)
+        # lower bounds (every term but the safety term, which is >= 0): (durations, delays, changes)
+        bounds = jerk_terms[:, None, None] + lon_terms[None, None, :] \
+            + (time_weight(p) * (delay_values[None, :, None] + duration_values[:, None, None])
+               + p.lambda_progress * lost[None, None, :]) / spec.nominal_s
         shifts = [int(round(d / dt)) for d in delays]
-        ordered = sorted(range(len(durations)), key=lambda k: float(bounds[k].min()))
+        # tighter lower bounds (pruning only): the safety term's part that no lateral shape avoids
+        ends = np.floor(duration_values / dt + 1e-6).astype(int) + 1
+        floors = bounds + (1.0 - FLOOR_TOLERANCE) * p.lambda_ttc * longitudinal.floor(np.array(shifts), ends)
+        # the speed plans whose lowest speed makes the curvature bound tighter than a_max somewhere
+        lowest = speed_v.min(axis=1)
+        tight = np.flatnonzero(p.max_curvature_1_m * np.maximum(lowest, MIN_CURVATURE_SPEED) ** 2
+                               < p.max_lat_acc_m_s2)
+        ordered = np.argsort(bounds.reshape(len(durations), -1).min(axis=1), kind="stable")
         best: tuple[float, int, int, int, float] | None = None   # (cost, duration, delay, change, shortfall)
         fallback: tuple[float, float, int, int, int, float] | None = None  # fewest contacts, then cost
         evaluated = admissible = 0
         for ti in ordered:
             if best is not None and float(bounds[ti].min()) >= best[0] and PRUNE:
                 break
+            if best is not None and float(floors[ti].min()) >= best[0] and PRUNE:
+                continue   # no candidate of this duration can beat the best (its shape is not even made)
             if self.bound_shape != self.shape:
                 pieces[ti] = self.shape(spec.lateral, spec.target_d, durations[ti])
                 jerk_term = p.lambda_jerk * jerk_integral(pieces[ti]) / j_nom
                 bounds[ti] = bounds[ti] + (jerk_term - jerk_terms[ti])
+                floors[ti] = floors[ti] + (jerk_term - jerk_terms[ti])
                 jerk_terms[ti] = jerk_term
             comfort = _Comfort.of(pieces[ti], p)
-            ok = np.array([self._comfortable(comfort, delays, spec, change, float(speed_v[ci].min()))
-                           for ci, change in enumerate(changes)]).T            # (delays, changes)
+            ok = np.full((len(delays), len(changes)), comfort.within_bounds)   # (delays, changes)
+            if comfort.within_bounds:
+                for ci in tight:
+                    ok[:, ci] = self._comfortable(comfort, delays, spec, changes[ci], float(lowest[ci]))
             if best is not None and PRUNE:
-                ok &= bounds[ti] < best[0]
+                ok &= floors[ti] < best[0]
             if not ok.any():
                 continue
             admissible += int(ok.sum())
@@ -432,9 +507,19 @@ class TransitionSearch:
         dt = p.sample_dt_s
         window = self.window(spec)
         shape = _Shape.of(pieces, window.times.size, dt, [int(round(delay / dt))])
-        tau = window.times - spec.speed_start_s
-        result = evaluate(window, p, self.ego_length, self.ego_width, change.evaluate(tau)[None], shape.delayed_d,
-                          change.evaluate(tau, 1)[None], shape.delayed_vd)
+        key = (spec, change)
+        if key not in self._speed_terms:  # the refinements of one choice share its speed plan
+            tau = window.times - spec.speed_start_s
+            s, vs = change.evaluate(tau)[None], change.evaluate(tau, 1)[None]
+            terms = _longitudinal_terms(window, p, self.ego_length, self.ego_width, s, vs) \
+                if window.obstacle_s.shape[0] else None
+            self._speed_terms = {key: (vs, terms)}
+        vs, speed_terms = self._speed_terms[key]
+        if speed_terms is None:
+            result = Evaluation(np.zeros(1), np.full(1, np.inf), np.full(1, -1))
+        else:
+            result = _evaluate_lateral(window, p, self.ego_length, self.ego_width, speed_terms, shape.delayed_d, vs,
+                                       shape.delayed_vd)
         j_nom = nominal_jerk(spec.target_d - spec.lateral[0], spec.nominal_s)
         shortfall = float(result.shortfall[0])
         terms = CostTerms(p.lambda_jerk * jerk_integral(pieces) / j_nom, p.lambda_ttc * shortfall, reference.terms.time,
@@ -453,29 +538,47 @@ class TransitionSearch:
             return np.ones(len(delays), dtype=bool)  # the curvature bound is looser than a_max everywhere
         tau = (spec.start_s - spec.speed_start_s) + np.asarray(delays)[:, None] + shape.times[None, :]
         speed = np.maximum(change.evaluate(tau, 1), MIN_CURVATURE_SPEED)
-        return np.all(shape.acc[None, :] <= p.max_curvature_1_m * speed ** 2, axis=1)
+        return (shape.acc[None, :] <= p.max_curvature_1_m * speed ** 2).all(axis=1)
 
 
-def _evaluate_pieces(pieces: list[Piece], times: np.ndarray, orders: tuple[int, ...]) -> list[np.ndarray]:
+def _evaluate_pieces(pieces: list[Piece], times: np.ndarray, orders: tuple[int, ...],
+                     sorted_times: bool = False) -> list[np.ndarray]:
     """Derivatives of consecutive pieces starting at 0 at ``times`` [s] (held after the end: position kept,
-    derivatives 0), as :meth:`PiecewisePolynomial.evaluate` but without its generality."""
-    out = [np.zeros_like(times) for _ in orders]
+    derivatives 0), as :meth:`PiecewisePolynomial.evaluate` but without its generality: one power matrix per
+    piece and one product per order (the search calls this for every duration it evaluates).
+    ``sorted_times``: the times increase, so each piece's samples are a slice (found by bisection) rather
+    than a mask; the same samples either way."""
+    out = [np.zeros(times.shape) for _ in orders]
     start = 0.0
+    count = len(pieces)
     for index, (duration, c) in enumerate(pieces):
-        last = index == len(pieces) - 1
-        mask = (times >= start) & ((times <= start + duration) if last else (times < start + duration))
-        u = (times[mask] - start) / duration
+        end = start + duration
+        last = index == count - 1
+        if sorted_times:
+            first = 0 if count == 1 else int(np.searchsorted(times, start, side="left"))
+            stop = int(np.searchsorted(times, end, side="right" if last else "left"))
+            inside: slice | np.ndarray = slice(first, stop)
+        elif count == 1:
+            inside = times <= end
+        else:
+            inside = (times >= start) & ((times <= end) if last else (times < end))
+        u = (times[inside] - start) / duration
+        powers = u[:, None] ** _EXPONENTS[: c.size]
         for slot, order in enumerate(orders):
-            value = np.zeros_like(u)
-            for i in range(c.size - 1, order - 1, -1):  # Horner on the derivative's coefficients
-                value = value * u + c[i] * math.perm(i, order)
-            out[slot][mask] = value / duration ** order
-        start += duration
-    after = times > start
-    if 0 in orders and np.any(after):
-        final = pieces[-1][1]
-        out[orders.index(0)][after] = float(np.sum(final))
+            if order < c.size:
+                out[slot][inside] = powers[:, : c.size - order] @ (c[order:] * _DERIVATIVE_FACTORS[order, order: c.size]) \
+                    / duration ** order
+        start = end
+    if 0 in orders:
+        after = slice(int(np.searchsorted(times, start, side="right")), None) if sorted_times else times > start
+        if times[after].size:
+            out[orders.index(0)][after] = float(np.sum(pieces[-1][1]))
     return out
+
+
+_MAX_SIZE = 16  # coefficients of the highest-degree piece any planner makes (degree 15)
+_EXPONENTS = np.arange(_MAX_SIZE)
+_DERIVATIVE_FACTORS = np.array([[math.perm(i, order) for i in range(_MAX_SIZE)] for order in range(4)], dtype=float)
 
 
 @dataclass(frozen=True)
@@ -490,10 +593,10 @@ class _Comfort:
     @classmethod
     def of(cls, pieces: list[Piece], parameters: PlannerParameters) -> "_Comfort":
         times = comfort_times(pieces)
-        acc, jerk = comfort_values(pieces, times)
+        acc, jerk = comfort_values(pieces)
         tolerance = 1e-6  # [m/s2, m/s3] the convex step meets a bound to within this
-        within = bool(np.all(acc <= parameters.max_lat_acc_m_s2 + tolerance)
-                      and np.all(jerk <= parameters.max_lat_jerk_m_s3 + tolerance))
+        within = bool((acc <= parameters.max_lat_acc_m_s2 + tolerance).all()
+                      and (jerk <= parameters.max_lat_jerk_m_s3 + tolerance).all())
         return cls(times, acc, within)
 
 
@@ -504,31 +607,76 @@ def comfort_times(pieces: list[Piece]) -> np.ndarray:
 
 @lru_cache(maxsize=256)
 def _comfort_times(durations: tuple[float, ...]) -> np.ndarray:
-    breaks = np.cumsum((0.0,) + durations)
-    return np.unique(np.concatenate([np.linspace(0.0, breaks[-1], COMFORT_POINTS), breaks]))
+    breaks = [0.0]
+    for duration in durations:
+        breaks.append(breaks[-1] + duration)
+    total = breaks[-1]
+    # np.linspace(0, total, COMFORT_POINTS) exactly (its arange * step, last point set to the end), without its
+    # overhead: this runs for every shape the search checks
+    times = _COMFORT_STEPS * (total / (COMFORT_POINTS - 1))
+    times[-1] = total
+    inner = breaks[1:-1]
+    if len(inner) == 1:  # a double quintic: insert its junction unless it is a point already
+        index = int(np.searchsorted(times, inner[0]))
+        return times if index < times.size and times[index] == inner[0] else np.insert(times, index, inner[0])
+    return np.unique(np.concatenate([times, breaks])) if inner else times
+
+
+_COMFORT_STEPS = np.arange(float(COMFORT_POINTS))
 
 
 def comfort_values(pieces: list[Piece], times: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Absolute lateral acceleration [m/s2] and jerk [m/s3] of the pieces at ``times`` (default:
-    :func:`comfort_times`); at a break, of the piece that starts there."""
-    times = comfort_times(pieces) if times is None else times
-    acc, jerk = _evaluate_pieces(pieces, times, (2, 3))
-    return np.abs(acc), np.abs(jerk)
+    :func:`comfort_times`); at a break, of the piece that starts there. The default-time values are
+    remembered per shape (read-only arrays): a planner's shape check and the search's comfort check ask for
+    the same shape one after the other."""
+    if times is not None:
+        acc, jerk = _evaluate_pieces(pieces, times, (2, 3))
+        return np.abs(acc), np.abs(jerk)
+    key = tuple((duration, c.tobytes()) for duration, c in pieces)
+    found = _COMFORT_VALUES.get(key)
+    if found is None:
+        acc, jerk = _evaluate_pieces(pieces, comfort_times(pieces), (2, 3), sorted_times=True)
+        found = (np.abs(acc), np.abs(jerk))
+        for array in found:
+            array.flags.writeable = False
+        _COMFORT_VALUES[key] = found
+        if len(_COMFORT_VALUES) > COMFORT_CACHE_SIZE:
+            _COMFORT_VALUES.pop(next(iter(_COMFORT_VALUES)))
+    return found
+
+
+COMFORT_CACHE_SIZE = 512
+_COMFORT_VALUES: dict[tuple[tuple[float, bytes], ...], tuple[np.ndarray, np.ndarray]] = {}
 
 
 @dataclass(frozen=True)
 class _Shape:
-    """One transition shape sampled on the window grid, delayed by each of the candidate shifts (rows)."""
+    """One transition shape sampled on the window grid, delayed by each of the candidate shifts (rows); the
+    delayed rows are made only where they are read (:meth:`rows`), or whole (:attr:`delayed_d`)."""
 
-    delayed_d: np.ndarray    # (delays, n) [m]
-    delayed_vd: np.ndarray   # (delays, n) [m/s]
+    d: np.ndarray            # (n,) [m] undelayed
+    vd: np.ndarray           # (n,) [m/s]
+    shifts: np.ndarray       # (delays,) samples
 
     @classmethod
     def of(cls, pieces: list[Piece], n: int, dt: float, shifts: list[int]) -> "_Shape":
-        d, vd = _evaluate_pieces(pieces, dt * np.arange(n), (0, 1))
-        # a delayed shape starts at rest (only rest states are delayed), so repeating sample 0 is exact
-        index = np.maximum(np.arange(n)[None, :] - np.asarray(shifts)[:, None], 0)
-        return cls(d[index], vd[index])
+        d, vd = _evaluate_pieces(pieces, dt * np.arange(n), (0, 1), sorted_times=True)
+        return cls(d, vd, np.asarray(shifts))
+
+    def rows(self, samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(d, vd) of every delayed row at the given sample indices, each (delays, len(samples)). A delayed
+        shape starts at rest (only rest states are delayed), so repeating sample 0 is exact."""
+        index = np.maximum(samples[None, :] - self.shifts[:, None], 0)
+        return self.d[index], self.vd[index]
+
+    @property
+    def delayed_d(self) -> np.ndarray:
+        return self.rows(np.arange(self.d.size))[0]
+
+    @property
+    def delayed_vd(self) -> np.ndarray:
+        return self.rows(np.arange(self.d.size))[1]
 
 
 __all__ = ["Choice", "CostTerms", "TransitionSearch", "TransitionSpec", "evaluate", "jerk_integral",
