@@ -606,3 +606,23 @@ def test_at_the_very_end_of_an_ending_lane_the_change_runs_from_rest_at_a_bounde
     assert np.max(np.abs(np.diff(offsets))[at_rest]) / DT_S <= STANDSTILL_LATERAL_SPEED_M_S * 1.05 + 1e-9
     assert np.all(fronts[lanes == 0] <= lane_end - LANE_END_CHANGE_MARGIN_M + 1e-9)
     assert np.max(np.abs(lateral_jerk(controller))) <= 6.0
+
+
+def test_a_turned_body_is_covered_by_its_lane_aligned_box() -> None:
+    """Measured (ramp 1600 veh/h/lane, seed 3): SUMO's driver pivoting at 1.4 m/s, its body turned 23
+    degrees, front 3.24 m to the ego's left and centre 4.64 m ahead, reached 1 m into the ego's lane; an
+    upright box at its lateral position (0.54 m of lateral clearance) was no leader, so the ego accelerated
+    into its rear. The covering box: centre 3.24 - 2.5 sin(23 deg) = 2.26 m to the side, 1.8 m wide across
+    half (L sin a + W cos a = 3.61 m), 2.65 m half along: a leader at a bumper gap of 4.64 - 2.5 - 2.65."""
+    from dataclasses import replace as with_changes
+    from cosim.control.perception import footprint, neighbour_to_obstacle
+    turned = with_changes(neighbour(4.64, 3.24, 1.4), rel_heading_rad=0.402)
+    d, length, width = footprint(turned)
+    a = 0.402
+    assert (d, length, width) == pytest.approx((3.24 - 2.5 * math.sin(a), 5.0 * math.cos(a) + 1.8 * math.sin(a),
+                                                 5.0 * math.sin(a) + 1.8 * math.cos(a)))
+    assert leaders([neighbour(4.64, 3.24, 1.4)], LENGTH_M, 1.8) == []
+    assert leaders([turned], LENGTH_M, 1.8) == [pytest.approx((4.64 - 2.5 - 0.5 * length, 1.4))]
+    obstacle = neighbour_to_obstacle(turned, 0.5)
+    assert (obstacle.d, obstacle.length, obstacle.width) == pytest.approx((0.5 + d, length, width))
+    assert footprint(neighbour(4.64, 3.24, 1.4)) == (3.24, 5.0, 1.8)  # upright: the body itself

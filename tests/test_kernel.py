@@ -457,6 +457,10 @@ def test_sumo_lateral_offsets_are_those_of_sumos_collision_check(straight_road: 
         assert turned, "the ego's body never turned: the test does not test the frame"
         for rel_d, sumo_offset, heading in offsets:
             assert rel_d == pytest.approx(sumo_offset, abs=1e-6)
+        # the neighbour's body heading relative to its lane, as the ego sees it from beside
+        (ego_seen,) = [n for n in kernel.neighbours("beside", 50.0) if n.vehicle_id == "ego"]
+        assert ego_seen.rel_heading_rad == pytest.approx(ego.heading_rad, abs=1e-9)  # straight road along x
+        assert abs(ego_seen.rel_heading_rad) > math.radians(5.0)
         # ... where the turned body centres are visibly apart from it
         centre_offset = (beside.y_m - ego.y_m)
         assert abs(centre_offset - offsets[-1][1]) > 0.5 * 5.0 * math.sin(turned[-1][2]) - 0.05

@@ -43,7 +43,7 @@ from cosim.control.gaps import GapChoice, GapParameters, alignment_acceleration,
 from cosim.control.longitudinal import (LongitudinalParameters, follow_rollout, idm_acceleration, leaders,
                                         next_speed)
 from cosim.control.mission import LaneMission, Mission, route_lane
-from cosim.control.perception import AccelerationFilter, perceive, usable
+from cosim.control.perception import AccelerationFilter, footprint, perceive, usable
 from cosim.errors import InputError, PlanningError
 from cosim.planning import EgoState, ObstacleState, PlannerParameters, PlanRequest, lane_change, make_planner
 from cosim.planning.base import Planner
@@ -596,9 +596,10 @@ class EgoController:
         if abs(move) < 1e-9:
             return False
         for n in neighbours:
-            if abs(n.rel_s_m) >= 0.5 * (vehicle.length_m + n.length_m) or n.rel_d_m * move <= 0.0:
+            rel_d, length, width = footprint(n)
+            if abs(n.rel_s_m) >= 0.5 * (vehicle.length_m + length) or rel_d * move <= 0.0:
                 continue
-            clearance = abs(n.rel_d_m) - 0.5 * (vehicle.width_m + n.width_m)
+            clearance = abs(rel_d) - 0.5 * (vehicle.width_m + width)
             if clearance - abs(move) < LATERAL_CLEARANCE_M:
                 return True
         return False

@@ -25,6 +25,7 @@ from typing import Sequence
 
 import numpy as np
 
+from cosim.control.perception import footprint
 from cosim.sumo.kernel import NeighbourState
 
 
@@ -76,14 +77,14 @@ def leaders(neighbours: Sequence[NeighbourState], ego_length_m: float, ego_width
     for n in neighbours:
         if n.rel_s_m <= 0.0:
             continue
-        reach = 0.5 * (ego_width_m + n.width_m) + lateral_margin_m
-        d_now = float(n.rel_d_m)
+        d_now, length, width = footprint(n)  # the box covering its (possibly turned) body
+        reach = 0.5 * (ego_width_m + width) + lateral_margin_m
         shift = ego_lateral_speed_m_s * merge_horizon_s if ego_lateral_shift_m is None else ego_lateral_shift_m
         d_later = d_now + float(n.rel_vd_m_s) * merge_horizon_s - shift
         crosses = d_now * d_later <= 0.0  # passes the ego's centre line within the horizon
         if abs(d_now) >= reach and abs(d_later) >= reach and not crosses:
             continue
-        found.append((n.rel_s_m - 0.5 * (ego_length_m + n.length_m), float(n.rel_vs_m_s)))
+        found.append((n.rel_s_m - 0.5 * (ego_length_m + length), float(n.rel_vs_m_s)))
     return found
 
 

@@ -20,20 +20,35 @@ from cosim.sumo.kernel import NeighbourState
 ONCOMING_SPEED_M_S = -0.5  # [m/s] a neighbour slower than this along the ego's lane drives the other way
 
 
+def footprint(neighbour: NeighbourState) -> tuple[float, float, float]:
+    """(lateral offset [m] of the body centre from the ego's front-bumper lateral position, length [m],
+    width [m]) of the lane-aligned box that covers the neighbour's turned body: its centre lies (L/2) sin(a)
+    to the side of its front (``rel_d_m``), and the box spans L |cos a| + W |sin a| along the lane and
+    L |sin a| + W |cos a| across it, a = ``rel_heading_rad`` (upright: the body itself). Measured: SUMO's
+    driver pivoting at 1.4 m/s with its body turned 23 degrees reached 1 m into the ego's lane, which an
+    upright box at its lateral position did not see; the ego drove into its rear."""
+    a = neighbour.rel_heading_rad
+    c, s = abs(math.cos(a)), abs(math.sin(a))
+    length, width = neighbour.length_m, neighbour.width_m
+    return (float(neighbour.rel_d_m - 0.5 * length * math.sin(a)), float(length * c + width * s),
+            float(length * s + width * c))
+
+
 def neighbour_to_obstacle(neighbour: NeighbourState, ego_offset_m: float,
                           acceleration_m_s2: float | None = None) -> ObstacleState:
     """One neighbour as an :class:`ObstacleState`; ``ego_offset_m`` [m] is the ego's offset from the
     reference lane centre. Speed is clipped at 0 m/s (the planner's prediction needs speed >= 0); the
     acceleration is ``acceleration_m_s2`` if given (a filtered value, :class:`AccelerationFilter`), else
     the neighbour's last-step acceleration; :func:`cosim.planning.predict` holds it over the horizon."""
+    rel_d, length, width = footprint(neighbour)
     return ObstacleState(
         s=float(neighbour.rel_s_m),
-        d=float(ego_offset_m + neighbour.rel_d_m),
+        d=float(ego_offset_m + rel_d),
         speed=max(0.0, float(neighbour.rel_vs_m_s)),
         acceleration=float(neighbour.accel_m_s2 if acceleration_m_s2 is None else acceleration_m_s2),
         lateral_speed=float(neighbour.rel_vd_m_s),
-        length=float(neighbour.length_m),
-        width=float(neighbour.width_m),
+        length=length,
+        width=width,
         name=neighbour.vehicle_id,
     )
 

@@ -97,6 +97,9 @@ class NeighbourState(VehicleState):
     rel_d_m: float
     rel_vs_m_s: float
     rel_vd_m_s: float
+    rel_heading_rad: float = 0.0  # [rad] the body's heading relative to its own lane's direction (towards
+    #                               higher lane indices positive): SUMO turns a body moving sideways, most
+    #                               at low speed, where it pivots about the rear (measured 23 degrees at 1.4 m/s)
 
 
 @dataclass(frozen=True)

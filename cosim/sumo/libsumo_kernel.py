@@ -538,9 +538,10 @@ class LibsumoKernel:
             vx = other.speed_m_s * math.cos(lane_heading) - left_speed * math.sin(lane_heading)
             vy = other.speed_m_s * math.sin(lane_heading) + left_speed * math.cos(lane_heading)
             rel_vs, rel_vd = velocity_in_frame(vx, vy, float(tangent[i]))
+            turned = math.remainder(other.heading_rad - lane_heading, math.tau)
             result.append(NeighbourState(**vars(other), rel_s_m=float(s[i] - ego_s[0]),
                                          rel_d_m=side * float(d[i] - ego_d[0]), rel_vs_m_s=rel_vs,
-                                         rel_vd_m_s=side * rel_vd))
+                                         rel_vd_m_s=side * rel_vd, rel_heading_rad=side * turned))
         return tuple(result)
 
     @_sumo_errors
