@@ -34,7 +34,14 @@ EGO_STEP_COLUMNS: tuple[str, ...] = (
     "planner_fallback",    # 1 when the planner failed and the fallback was used this step
 )
 
-# Columns the runner adds to the ego table it writes (ego_steps.parquet), after EGO_STEP_COLUMNS:
+# Columns of the controller's row after EGO_STEP_COLUMNS (a separate tuple: tables made without them, e.g.
+# the synthetic ones of the measure tests, stay valid ego tables):
+EGO_STYLE_COLUMNS: tuple[str, ...] = (
+    "driving_style",       # the driving style in force at this step (cosim.control.styles; "" = none)
+)
+
+# Columns the runner adds to the ego table it writes (ego_steps.parquet), after EGO_STEP_COLUMNS and
+# EGO_STYLE_COLUMNS:
 EGO_RUNNER_COLUMNS: tuple[str, ...] = (
     "free_speed_m_s",      # speed the ego wanted at this step: speed_limit_factor x lane speed limit [m/s]
     "min_ttc_s",           # minimum car-following TTC over the neighbours at this step (inf: none) [s]

@@ -16,7 +16,7 @@ from cosim.control import (ControllerParameters, EgoController, LaneMission, Lon
                            idm_acceleration, leaders, perceive)
 from cosim.errors import PlanningError
 from cosim.planning.base import LateralState, Piece, Planner
-from cosim.schema import EGO_STEP_COLUMNS
+from cosim.schema import EGO_STEP_COLUMNS, EGO_STYLE_COLUMNS
 from cosim.sumo.fake_kernel import FakeKernel, FakeRoad
 from cosim.sumo.kernel import RunOptions
 
@@ -72,7 +72,7 @@ def test_ego_reaches_the_target_lane(planner: str) -> None:
     assert controller.mission_success and controller.planner_fallbacks == 0 and not overlaps
     assert ego.speed_m_s == pytest.approx(EGO_SPEED_M_S, abs=1e-9)  # IDM at v = v0 with no leader: a = 0
     rows = controller.rows
-    assert all(tuple(row) == EGO_STEP_COLUMNS for row in rows)
+    assert all(tuple(row) == EGO_STEP_COLUMNS + EGO_STYLE_COLUMNS for row in rows)
     assert sum(row["replanned"] for row in rows) >= 2  # the start plus at least one periodic replan (1 s)
     if planner != "quintic":
         return  # ttc-double-quintic may choose another duration when it replans from a moving state

@@ -44,13 +44,14 @@ from cosim.control.longitudinal import (LongitudinalParameters, follow_rollout, 
                                         next_speed)
 from cosim.control.mission import LaneMission, Mission, route_lane
 from cosim.control.perception import AccelerationFilter, perceive, usable
+from cosim.control.styles import AdaptiveParameters, Style, StyleRuntime, candidate_path, settle_styles
 from cosim.errors import InputError, PlanningError
 from cosim.planning import EgoState, ObstacleState, PlannerParameters, PlanRequest, lane_change, make_planner
 from cosim.planning.base import Planner
 from cosim.planning.obstacles import predict
 from cosim.planning.safety import bumper_gap, car_following_ttc, lateral_overlap
 from cosim.planning.trajectory import Trajectory
-from cosim.schema import EGO_STEP_COLUMNS
+from cosim.schema import EGO_STEP_COLUMNS, EGO_STYLE_COLUMNS
 from cosim.sumo.constants import EGO_MAX_SPEED_LAT_M_S
 from cosim.sumo.kernel import NeighbourState, SimulationKernel, VehicleState, lane_centre_offset
 
@@ -103,8 +104,14 @@ class ControllerParameters:
                                             # chooses duration, shape and a speed change that keeps the plan
                                             # collision-free, and refuses colliding plans; the executed
                                             # speed is the speed controller's, which also slows behind leaders)
+    # driving styles (cosim/control/styles.py, docs/styles.md): "" = none (the values above as written), a
+    # style's name (its T_safe, min gap, duration and comfort bounds replace those above), or "adaptive"
+    style: str = ""
+    styles: dict[str, Style] = field(default_factory=dict)  # bundled styles' changes and new styles
+    adaptive: AdaptiveParameters = field(default_factory=AdaptiveParameters)
 
     def __post_init__(self) -> None:
+        settle_styles(self)  # driving styles: resolved, a fixed style's values in the fields (styles.py)
         for name in ("lane_change_duration_s", "replan_interval_s", "min_replan_duration_s", "check_step_s",
                      "speed_limit_factor", "acceleration_filter_s",
                      "neighbour_radius_m", "max_lateral_speed_m_s"):
@@ -346,6 +353,10 @@ class EgoController:
         self._next_gap_try_s = -math.inf
         self._asking = False  # the ego asked SUMO's drivers for a gap last step (kernel.ask_for_gap)
         self.gap_choice: GapChoice | None = None  # the gap chosen this step while waiting (None: none)
+        # driving styles (cosim/control/styles.py): each style's planners built when first used
+        self.styles = StyleRuntime(parameters, lambda styled: (
+            make_planner(planner, loop_planner_parameters(styled)) if isinstance(planner, str)
+            else type(planner)(loop_planner_parameters(styled)), make_planner(FITTING_PLANNER, styled.planner)))
 
     @property
     def t_safe_s(self) -> float:
@@ -408,6 +419,7 @@ class EgoController:
             self.mission.update(now, vehicle, neighbours, lane_ends)
         on_road = not math.isnan(offset)
         target = self.mission.target_lane(vehicle, neighbours, lane_ends) if on_road else None
+        self._apply_style(now, vehicle, neighbours, offset, target)  # driving styles (cosim/control/styles.py)
         lane_end = lane_ends[vehicle.lane_index] if lane_ending else math.inf
         waiting_for: int | None = None  # the lane the ego waits to change into (it asks SUMO's drivers)
         self.gap_choice = None
@@ -461,6 +473,24 @@ class EgoController:
         row = self._row(vehicle, now, offset, plan_d, replanned, fallback)
         self.rows.append(row)
         return row
+
+    def _apply_style(self, now: float, vehicle: VehicleState, neighbours: tuple[NeighbourState, ...],
+                     offset: float, target: int | None) -> None:
+        """The driving style in force this step (:mod:`cosim.control.styles`) sets the parameters and planners
+        the step decides with; ``adaptive`` picks it from the risk predicted along the running plan, or the
+        change to the next lane towards ``target`` the ego waits for, or its present offset; off the road
+        (offset NaN) the style stays."""
+        if not self.styles.enabled:
+            return
+        plan, path = self._plan, (lambda t: offset)
+        next_lane = self._next_lane(vehicle, target) if target is not None and target != vehicle.lane_index else None
+        if plan is not None:
+            path = lambda t: plan.d_at(now + t)  # noqa: E731
+        elif next_lane is not None:
+            path = candidate_path(offset, lane_centre_offset(self.kernel.lane_widths(vehicle.edge_id),
+                                  vehicle.lane_index, next_lane), self.parameters.lane_change_duration_s)
+        self.parameters, self.planner, self._fitting_planner = self.styles.at(now, lambda: None if math.isnan(
+            offset) else self.styles.risk(perceive(neighbours, offset, self._accelerations), vehicle, path))
 
     def _planned_shift(self, now: float, horizon_s: float) -> float | None:
         """Lateral displacement [m] of the running plan over the next ``horizon_s`` [s] (it stays at its
@@ -924,21 +954,21 @@ class EgoController:
     def _row(self, vehicle, now: float, offset: float, plan_d: float, replanned: bool,
              fallback: bool) -> dict[str, object]:
         return ego_row(vehicle, now, route_d_m=offset, plan_d_m=plan_d, planner_state=self.state,
-                       replanned=replanned, fallback=fallback)
+                       replanned=replanned, fallback=fallback, driving_style=self.styles.current)
 
 
 def ego_row(vehicle: VehicleState, time_s: float, *, route_d_m: float, plan_d_m: float, planner_state: str,
-            replanned: bool = False, fallback: bool = False) -> dict[str, object]:
-    """One row of the per-step ego table (``cosim.schema.EGO_STEP_COLUMNS``)."""
+            replanned: bool = False, fallback: bool = False, driving_style: str = "") -> dict[str, object]:
+    """One row of the per-step ego table (``cosim.schema.EGO_STEP_COLUMNS`` + ``EGO_STYLE_COLUMNS``)."""
     values: dict[str, object] = {
         "time_s": time_s, "x_m": vehicle.x_m, "y_m": vehicle.y_m, "heading_rad": vehicle.heading_rad,
         "speed_m_s": vehicle.speed_m_s, "accel_m_s2": vehicle.accel_m_s2, "length_m": vehicle.length_m,
         "width_m": vehicle.width_m, "edge_id": vehicle.edge_id, "lane_index": vehicle.lane_index,
         "lane_pos_m": vehicle.lane_pos_m, "lateral_offset_m": vehicle.lateral_offset_m,
         "route_d_m": route_d_m, "plan_d_m": plan_d_m, "planner_state": planner_state,
-        "replanned": int(replanned), "planner_fallback": int(fallback),
+        "replanned": int(replanned), "planner_fallback": int(fallback), "driving_style": driving_style,
     }
-    return {name: values[name] for name in EGO_STEP_COLUMNS}
+    return {name: values[name] for name in EGO_STEP_COLUMNS + EGO_STYLE_COLUMNS}
 
 
 __all__ = ["ActivePlan", "ControllerParameters", "EgoController", "LaneMission", "Mission", "ego_row",

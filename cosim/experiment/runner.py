@@ -45,7 +45,7 @@ from cosim.experiment.store import (EGO_STEPS_FILE, NEIGHBOUR_STEPS_FILE, SUMMAR
 from cosim.measures import ego_step_measures, outcome
 from cosim.names import SUMO_PLANNER
 from cosim.planning import PLANNERS
-from cosim.schema import EGO_STEP_COLUMNS, NEIGHBOUR_STEP_COLUMNS, RUN_ID_COLUMNS
+from cosim.schema import EGO_STEP_COLUMNS, EGO_STYLE_COLUMNS, NEIGHBOUR_STEP_COLUMNS, RUN_ID_COLUMNS
 from cosim.sumo.demand import (VTYPES_FILE, VTYPES_FILE_NAME, RunInputs, SpeedScheduler,
                                run_without_ego, write_run_inputs)
 from cosim.sumo.kernel import RunKernel, RunOptions
@@ -82,6 +82,7 @@ class RunSpec:
     duration_s: float | None = None
     config: str = "default"
     planner_overrides: dict[str, Any] = field(default_factory=dict)
+    style: str = ""  # a driving style for this run ("" = the scenario's controller.style; cosim.control.styles)
     ssm: bool = False
     fcd: bool = False
     sumo_args: tuple[str, ...] = ()
@@ -126,6 +127,8 @@ class _Run:
         controller = settings.controller
         if spec.planner_overrides:
             controller = replace(controller, planner=controller.planner.replace(**spec.planner_overrides))
+        if spec.style:
+            controller = replace(controller, style=spec.style)
         self.controller_parameters = controller
         self.mission = settings.mission.build(EGO_ID)
         self.scripted = {vehicle.id: vehicle for vehicle in settings.vehicles}
@@ -307,7 +310,7 @@ class _Run:
     def ego_table(self, neighbours: pd.DataFrame) -> pd.DataFrame:
         """The ego rows plus ``cosim.schema.EGO_RUNNER_COLUMNS``: the free speed and, for plots of one run,
         the per-step minimum TTC, TTC_2D and gap (``cosim.measures.ego_step_measures``)."""
-        ego = pd.DataFrame(self.ego_rows, columns=list(EGO_STEP_COLUMNS))
+        ego = pd.DataFrame(self.ego_rows, columns=list(EGO_STEP_COLUMNS + EGO_STYLE_COLUMNS))
         ego[FREE_SPEED_COLUMN] = pd.Series(self.free_speeds[:len(ego)], dtype=float)
         for name in ("min_ttc_s", "min_ttc2d_s", "min_gap_m"):
             ego[name] = float("nan")
