@@ -10,6 +10,8 @@ Experiment file (TOML, validated, unknown keys rejected)::
     duration_s = 120.0                      # optional: overrides every scenario's duration
     [configs.conservative]                  # optional ablation configurations: PlannerParameters overrides
     t_safe_s = 4.5
+    [configs.adaptive]                      # ... or (key "style") a driving style (cosim.control.styles)
+    style = "adaptive"
     [network]                               # optional network geometry variants (cosim.sumo.variants)
     acceleration_lane_m = [130.0, 150.0, 170.0]
 
@@ -91,6 +93,7 @@ RUNS_FOLDER = "runs"
 NETWORKS_FOLDER = "networks"  # network variants built for the sweep, one folder per variant
 MANIFEST_FILE = "manifest.json"
 DEFAULT_CONFIG = "default"
+STYLE_KEY = "style"      # a configuration's key that sets the driving style instead of a planner parameter
 GRACE_S = 30.0           # [s] after a first SIGINT/SIGTERM, running runs may take this long to finish
 SIGNAL_POLL_S = 0.05     # [s] how often the sweep's signal watcher looks for signals
 
@@ -286,6 +289,11 @@ def load_experiment(path: str | Path, *, seeds: tuple[int, ...] | None = None) -
                          field="scenarios")
     configs = settings.configs or {DEFAULT_CONFIG: {}}
     for config_name, overrides in configs.items():
+        style = overrides.get(STYLE_KEY, "")
+        if not isinstance(style, str):
+            raise InputError(f"expected a style name, got {style!r}", source=str(source),
+                             field=f"configs.{config_name}.{STYLE_KEY}")
+        overrides = {k: v for k, v in overrides.items() if k != STYLE_KEY}
         try:
             PlannerParameters().replace(**overrides)
         except (TypeError, ValueError) as exc:
@@ -295,6 +303,7 @@ def load_experiment(path: str | Path, *, seeds: tuple[int, ...] | None = None) -
     for scenario_name in settings.scenarios:
         reference = _scenario_reference(scenario_name, source)
         inputs, warmup_s = _scenario_inputs(reference)
+        _check_styles(configs, reference, source)
         if inputs.name in {other.name for other in scenarios.values()}:
             raise InputError(f"two scenarios are named {inputs.name!r} (their rows could not be told apart)",
                              source=str(source), field="scenarios")
@@ -305,6 +314,18 @@ def load_experiment(path: str | Path, *, seeds: tuple[int, ...] | None = None) -
             scenarios[variant.name if variant is not None else scenario_name] = variant_inputs
             runs += _grid(settings, configs, reference, variant_inputs, variant)
     return Experiment(settings.name or source.stem, source, settings, tuple(runs), scenarios)
+
+
+def _check_styles(configs: dict[str, dict[str, Any]], reference: str, source: Path) -> None:
+    """Every configuration's ``style`` names a style of the scenario (bundled or its own) or "adaptive"."""
+    controller = read_scenario_file(scenario_path(reference)).controller
+    for config_name, overrides in configs.items():
+        if overrides.get(STYLE_KEY):
+            try:
+                replace(controller, style=overrides[STYLE_KEY])
+            except InputError as exc:
+                raise InputError(f"{exc.message} (scenario {reference})", source=str(source),
+                                 field=f"configs.{config_name}.{STYLE_KEY}") from None
 
 
 def _variants(settings: ExperimentFile, reference: str, inputs: ScenarioInputs, source: Path
@@ -345,9 +366,12 @@ def _grid(settings: ExperimentFile, configs: dict[str, dict[str, Any]], referenc
                     continue
                 config = DEFAULT_CONFIG if planner == SUMO_PLANNER else config_name
                 for seed in settings.seed_list:
+                    sumo = planner == SUMO_PLANNER
                     spec = RunSpec(reference, planner=planner, density_veh_h_lane=density, seed=seed,
                                    duration_s=settings.duration_s, config=config,
-                                   planner_overrides={} if planner == SUMO_PLANNER else dict(overrides))
+                                   planner_overrides={} if sumo else {k: v for k, v in overrides.items()
+                                                                      if k != STYLE_KEY},
+                                   style="" if sumo else str(overrides.get(STYLE_KEY, "")))
                     labels = {"scenario": inputs.name, "planner": planner, "config": config,
                               "density_veh_h_lane": float(density), "seed": seed,
                               **(variant.values if variant is not None else {})}
