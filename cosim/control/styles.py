@@ -16,9 +16,9 @@ bounds (``PlannerParameters.max_lat_acc_m_s2`` and ``max_lat_jerk_m_s3``). Four 
     hold_s = 4.0
 
 The **adaptive selector** (:class:`StyleSelector`) picks a rung of ``adaptive.ladder`` (least to most
-conservative) every controller step from the predicted risk (:func:`predicted_risk`: the minimum TTC,
-the minimum bumper gap and the largest closing speed to the vehicles the ego's predicted path overlaps
-within ``horizon_s``). Hysteresis: it moves to a more conservative rung at once when the risk passes that
+conservative) every controller step, so at every replanning and gap acceptance, from the predicted risk
+(:func:`predicted_risk`: the minimum TTC, the minimum bumper gap and the largest closing speed to the
+vehicles the ego's predicted path overlaps within ``horizon_s``). Hysteresis: it moves to a more conservative rung at once when the risk passes that
 rung's entry threshold, and back only once the risk has stayed below the lower release threshold (entry
 threshold x ``release_factor`` for TTC and gap, / ``release_factor`` for the closing speed) for ``hold_s``.
 
@@ -187,9 +187,9 @@ def styled(parameters: Any, style: Style) -> Any:
 
 @dataclass(frozen=True)
 class Risk:
-    """Predicted risk over the horizon: minimum TTC [s] (inf: no closing vehicle), minimum bumper gap [m]
-    (inf: nobody on the ego's path) and largest closing speed [m/s] to a vehicle within the closing range
-    (0: none), over the vehicles the ego's predicted path overlaps laterally."""
+    """Predicted risk (:func:`predicted_risk`): minimum TTC [s] (inf: no closing vehicle), minimum bumper gap
+    [m] (inf: nobody on the ego's path) and largest closing speed [m/s] to a vehicle within the closing range
+    (0: none), over the vehicles the ego's predicted path overlaps laterally within the horizon."""
 
     ttc_s: float = math.inf
     gap_m: float = math.inf
@@ -200,11 +200,14 @@ def predicted_risk(obstacles: Sequence[ObstacleState], *, ego_speed_m_s: float, 
                    ego_width_m: float, ego_d_m: Callable[[np.ndarray], np.ndarray],
                    parameters: AdaptiveParameters) -> Risk:
     """The :class:`Risk` of the ego driving on at constant speed ``ego_speed_m_s`` [m/s] from ``s = 0``
-    along its lateral path ``ego_d_m(t)`` [m] (the running plan, or its present offset), against
-    ``obstacles`` predicted at constant acceleration (:func:`cosim.planning.predict`, lateral speed held),
-    sampled every ``step_s`` to ``horizon_s``. A vehicle counts at the samples where the bodies overlap
-    laterally; one ahead of the ego at t = 0 is a leader (gap = its rear to the ego's front), one behind a
-    follower; a gap at or below 0 is TTC 0."""
+    along its lateral path ``ego_d_m(t)`` [m] (the running plan, the change it waits for, or its present
+    offset), against ``obstacles`` predicted at constant acceleration (:func:`cosim.planning.predict`,
+    lateral speed held), sampled every ``step_s`` to ``horizon_s``. Each vehicle counts at the first sample
+    where the bodies overlap laterally (where its conflict with the ego begins: at once for a car in the
+    ego's lane, later for one the ego's change or its own cut-in brings onto the ego's path), with its
+    bumper gap, closing speed and TTC = gap / closing speed there; one ahead of the ego at t = 0 is a
+    leader, one behind a follower; a gap at or below 0 is TTC 0. At constant speeds a leader's risk is
+    thus its present TTC, not the TTC it would reach were the ego never to brake."""
     p = parameters
     times = np.arange(0.0, p.horizon_s + 0.5 * p.step_s, p.step_s)
     ego_s = ego_speed_m_s * times
@@ -215,18 +218,16 @@ def predicted_risk(obstacles: Sequence[ObstacleState], *, ego_speed_m_s: float, 
         overlap = np.abs(np.asarray(motion.d) - ego_d) < 0.5 * (o.width + ego_width_m)
         if not overlap.any():
             continue
+        k = int(np.argmax(overlap))
         ahead = o.s >= 0.0
-        centres = (np.asarray(motion.s) - ego_s) if ahead else (ego_s - np.asarray(motion.s))
-        gaps = centres[overlap] - 0.5 * (o.length + ego_length_m)
-        closings = (ego_speed_m_s - np.asarray(motion.vs)) if ahead else (np.asarray(motion.vs) - ego_speed_m_s)
-        closings = closings[overlap]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ttcs = np.where(gaps <= 0.0, 0.0, np.where(closings > 0.0, gaps / closings, math.inf))
-        ttc, gap = min(ttc, float(ttcs.min())), min(gap, float(gaps.min()))
-        near = gaps <= p.closing_range_m
-        if near.any():
-            closing = max(closing, float(closings[near].max()))
-    return Risk(ttc, max(gap, 0.0) if math.isfinite(gap) else gap, closing)
+        centres = float(motion.s[k] - ego_s[k]) if ahead else float(ego_s[k] - motion.s[k])
+        bumper = centres - 0.5 * (o.length + ego_length_m)
+        closes = (ego_speed_m_s - float(motion.vs[k])) if ahead else (float(motion.vs[k]) - ego_speed_m_s)
+        ttc = min(ttc, 0.0 if bumper <= 0.0 else (bumper / closes if closes > 0.0 else math.inf))
+        gap = min(gap, max(bumper, 0.0))
+        if bumper <= p.closing_range_m:
+            closing = max(closing, closes)
+    return Risk(ttc, gap, closing)
 
 
 def candidate_path(offset_m: float, target_d_m: float, duration_s: float) -> Callable[[float], float]:
@@ -283,6 +284,8 @@ class StyleSelector:
             self._calm_rung = max(self._calm_rung, release)
             if time_s - self._calm_since >= self.parameters.hold_s - 1e-9:
                 self.rung, self._calm_since = self._calm_rung, None
+                if release < self.rung:  # the hold towards the next rung down starts now
+                    self._calm_since, self._calm_rung = time_s, release
         else:
             self._calm_since = None
         return self.style
