@@ -26,7 +26,7 @@ from cosim.experiment.run_summary import RUN_FILE
 from cosim.experiment.runner import SUMO_PLANNER, RunResult, RunSpec, planner_names, run
 from cosim.experiment.scenario import EGO_ID, load_scenario
 from cosim.experiment.store import EGO_STEPS_FILE, NEIGHBOUR_STEPS_FILE, SUMMARY_FILE, read_json
-from cosim.schema import EGO_RUNNER_COLUMNS, EGO_STEP_COLUMNS, NEIGHBOUR_STEP_COLUMNS, RUN_ID_COLUMNS
+from cosim.schema import EGO_RUNNER_COLUMNS, EGO_STEP_COLUMNS, EGO_STYLE_COLUMNS, NEIGHBOUR_STEP_COLUMNS, RUN_ID_COLUMNS
 from cosim.sumo.libsumo_kernel import LibsumoKernel
 
 SCENARIOS: tuple[str, ...] = ("ramp", "highway", "intersection")
@@ -158,7 +158,7 @@ def test_tables_have_the_schema_and_the_step_grid(runs: RunCache, scenario: str,
     result = runs.get(scenario, planner)
     ego, neighbours = result.ego_steps, result.neighbour_steps
     # the schema's columns first; the runner adds only its documented columns, then the run's identity
-    assert tuple(ego.columns) == EGO_STEP_COLUMNS + EGO_RUNNER_COLUMNS + RUN_ID_COLUMNS
+    assert tuple(ego.columns) == EGO_STEP_COLUMNS + EGO_STYLE_COLUMNS + EGO_RUNNER_COLUMNS + RUN_ID_COLUMNS
     assert tuple(neighbours.columns) == NEIGHBOUR_STEP_COLUMNS + RUN_ID_COLUMNS
     for frame in (ego, neighbours):
         assert frame[["scenario", "planner", "config", "seed"]].drop_duplicates().values.tolist() == \

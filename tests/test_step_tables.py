@@ -12,7 +12,7 @@ import pytest
 from cosim.experiment.runner import RESOLVED_FILE, read_resolved, run, spec_key
 from cosim.experiment.store import EGO_STEPS_FILE, NEIGHBOUR_STEPS_FILE
 from cosim.experiment.sweep import RUNS_FOLDER, load_experiment, sweep
-from cosim.schema import EGO_RUNNER_COLUMNS, EGO_STEP_COLUMNS, NEIGHBOUR_STEP_COLUMNS, RUN_ID_COLUMNS
+from cosim.schema import EGO_RUNNER_COLUMNS, EGO_STEP_COLUMNS, EGO_STYLE_COLUMNS, NEIGHBOUR_STEP_COLUMNS, RUN_ID_COLUMNS
 from sweep_support import TINY, TINY_RUNS
 
 pytestmark = pytest.mark.sumo
@@ -28,7 +28,7 @@ def tiny_sweep(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, pd.DataF
     return root / "out", table, experiment
 
 
-@pytest.mark.parametrize(("name", "own_columns"), [(EGO_STEPS_FILE, EGO_STEP_COLUMNS + EGO_RUNNER_COLUMNS),
+@pytest.mark.parametrize(("name", "own_columns"), [(EGO_STEPS_FILE, EGO_STEP_COLUMNS + EGO_STYLE_COLUMNS + EGO_RUNNER_COLUMNS),
                                                    (NEIGHBOUR_STEPS_FILE, NEIGHBOUR_STEP_COLUMNS)])
 def test_a_sweeps_per_step_tables_concatenate_by_run(tiny_sweep, name: str, own_columns: tuple[str, ...]) -> None:
     out, table, _ = tiny_sweep
