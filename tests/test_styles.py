@@ -191,7 +191,7 @@ def test_the_adaptive_selector_plans_with_each_rungs_style() -> None:
     controller = EgoController(kernel, "ttc-double-quintic", parameters, LaneMission("ego", target_lane_index=0))
     built = []
     for time_s, risk in ((0.0, Risk()), (1.0, Risk(ttc_s=7.0)), (2.0, Risk(ttc_s=3.0)), (3.0, Risk(ttc_s=1.0))):
-        styled, planner, fitting = controller.styles.at(time_s, lambda: risk)
+        styled, planner, fitting = controller.styles.at(time_s, lambda risk=risk: risk)
         style = parameters.styles[controller.styles.current]
         assert planner.parameters.t_safe_s == style.t_safe_s and fitting.parameters.max_lat_jerk_m_s3 == \
             style.max_lat_jerk_m_s3 and styled.min_gap_m == style.min_gap_m
@@ -229,8 +229,8 @@ def test_a_runs_resolved_settings_hold_the_style(tmp_path: Path, style: str) -> 
      "positive finite number"),
     ('[controller.styles.baseline]\ntsafe = 3.0\n', "controller.styles.baseline.tsafe", "unknown key"),
     ('[controller.styles.baseline]\nmin_gap_m = "far"\n', "controller.styles.baseline.min_gap_m", "expected"),
-    ('[controller.adaptive]\nladder = ["baseline", "sporty"]\nenter_ttc_s = [3.0]\nenter_gap_m = [5.0]\n'
-     'enter_closing_m_s = [5.0]\n', "controller.adaptive.ladder", "unknown style 'sporty'"),
+    (('[controller.adaptive]\nladder = ["baseline", "sporty"]\nenter_ttc_s = [3.0]\nenter_gap_m = [5.0]\n'
+     'enter_closing_m_s = [5.0]\n'), "controller.adaptive.ladder", "unknown style 'sporty'"),
     ('[controller.adaptive]\nenter_ttc_s = [2.0, 4.0, 8.0]\n', "controller.adaptive.enter_ttc_s", "decreasing"),
     ('[controller.adaptive]\nhold_s = -1.0\n', "controller.adaptive.hold_s", ">= 0"),
 ])

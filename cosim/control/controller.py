@@ -485,7 +485,7 @@ class EgoController:
         plan, path = self._plan, (lambda t: offset)
         next_lane = self._next_lane(vehicle, target) if target is not None and target != vehicle.lane_index else None
         if plan is not None:
-            path = lambda t: plan.d_at(now + t)  # noqa: E731
+            path = lambda t: plan.d_at(now + t)
         elif next_lane is not None:
             path = candidate_path(offset, lane_centre_offset(self.kernel.lane_widths(vehicle.edge_id),
                                   vehicle.lane_index, next_lane), self.parameters.lane_change_duration_s)

@@ -30,9 +30,11 @@ per style, built when the style is first used, then cached).
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -66,7 +68,7 @@ class Style:
             elif not (math.isfinite(value) and value > 0):
                 raise InputError(f"expected a positive finite number, got {value!r}", field=name)
 
-    def filled(self, defaults: "Style") -> "Style":
+    def filled(self, defaults: Style) -> Style:
         """This style with every value it leaves out taken from ``defaults``."""
         return Style(**{name: getattr(defaults, name) if getattr(self, name) is None else getattr(self, name)
                         for name in STYLE_FIELDS})
@@ -123,8 +125,8 @@ class AdaptiveParameters:
                                  f"{len(values)}", field=name)
             if any(not (math.isfinite(v) and v >= 0) for v in values):
                 raise InputError(f"expected finite numbers >= 0, got {list(values)}", field=name)
-            ordered = all(b >= a for a, b in zip(values, values[1:])) if increasing \
-                else all(b <= a for a, b in zip(values, values[1:]))
+            ordered = all(b >= a for a, b in itertools.pairwise(values)) if increasing \
+                else all(b <= a for a, b in itertools.pairwise(values))
             if not ordered:
                 raise InputError(f"expected the values {'increasing' if increasing else 'decreasing'} along the "
                                  f"ladder (rising risk), got {list(values)}", field=name)
@@ -339,5 +341,6 @@ class StyleRuntime:
         return self._cache[self.current]
 
 
-__all__ = ["ADAPTIVE", "AdaptiveParameters", "BUNDLED_STYLES", "NO_STYLE", "Risk", "STYLE_FIELDS", "Style",
-           "StyleRuntime", "StyleSelector", "candidate_path", "predicted_risk", "resolve_styles", "settle_styles", "styled"]
+__all__ = ["ADAPTIVE", "BUNDLED_STYLES", "NO_STYLE", "STYLE_FIELDS", "AdaptiveParameters", "Risk", "Style",
+           "StyleRuntime", "StyleSelector", "candidate_path", "predicted_risk", "resolve_styles", "settle_styles",
+           "styled"]
