@@ -535,12 +535,21 @@ class EgoController:
             offset) else self.styles.risk(perceive(neighbours, offset, self._accelerations), vehicle, path))
 
     def _planned_shift(self, now: float, horizon_s: float) -> float | None:
-        """Lateral displacement [m] of the running plan over the next ``horizon_s`` [s] (it stays at its
-        target after its end); ``None`` without a plan (then the present lateral speed is extrapolated)."""
-        if self._plan is None:
+        """Lateral displacement [m] of the ego over the next ``horizon_s`` [s] for the speed model's merge
+        horizon: its present lateral speed (the plan's, at the clock's rate) extrapolated, but never past the
+        plan's end, where it stops (extrapolating beyond it made a car beyond the target lane a leader at a
+        negative gap: 9 m/s2 stops). Not the plan's whole displacement over the horizon: that made the
+        target-lane leader a leader at the first step of a change, and the ego braked to the IDM's gap behind
+        it before moving over (measured: a cooperative merge aborted 0.8 s in, again and again, its follower
+        closing in as the ego slowed). ``None`` without a plan (the present lateral speed is extrapolated)."""
+        plan = self._plan
+        if plan is None:
             return None
-        return self._plan.d_at(min(now + horizon_s, self._plan.start_time_s + self._plan.trajectory.end_time)) \
-            - self._plan.d_at(now)
+        speed = self._clock_rate * plan.lateral_state_at(now)[0]
+        remaining = plan.d_at(plan.start_time_s + plan.trajectory.end_time) - plan.d_at(now)
+        if speed * remaining <= 0.0:
+            return 0.0 if abs(remaining) < 1e-9 or speed == 0.0 else speed * horizon_s
+        return math.copysign(min(abs(speed) * horizon_s, abs(remaining)), remaining)
 
     def _settle(self, offset: float, dt: float) -> float:
         """Offset [m] to command without a plan: the lane centre, approached from a residual ``offset`` [m]
