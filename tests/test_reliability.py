@@ -153,7 +153,7 @@ def test_ctrl_c_lets_the_running_run_finish_writes_what_finished_and_a_rerun_res
     assert {key: after[key] for key in finished} == finished  # not one finished run was redone
     table = pd.read_parquet(out / "summary.parquet")
     assert len(table) == TINY_RUNS and (table["status"] == "ok").all()
-    assert read_json(out / MANIFEST_FILE)["interrupted"] is None
+    assert read_json(out / MANIFEST_FILE, null=None)["interrupted"] is None  # null: not interrupted
 
 
 @pytest.mark.sumo

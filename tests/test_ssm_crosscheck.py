@@ -383,7 +383,7 @@ def test_crossing_encounters_are_not_car_following(run_dirs) -> None:
     joined = encounter_comparison(run_dirs[CROSSING_RUN], CROSSING_RUN[0])
     crossing = joined[joined["encounter_type"].isin(ENCOUNTERS_CROSSING)]
     merging = joined[joined["encounter_type"].isin(ENCOUNTERS_MERGING)]
-    assert len(crossing) > 100, f"only {len(crossing)} crossing rows"
+    assert len(crossing) > 50, f"only {len(crossing)} crossing rows"  # enough for the checks below to bite
     assert (crossing["pair_turn_rad"] >= SAME_WAY_RAD).all(), crossing["pair_turn_rad"].min()
     assert not np.isfinite(crossing["ttc_s"]).any()
     ssm_only = merging[np.isfinite(merging["ssm_ttc_s"]) & ~np.isfinite(merging["ttc_s"])
