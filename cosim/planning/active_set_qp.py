@@ -56,6 +56,23 @@ class QpSolution:
     iterations: int             # active-set changes (QP) or Newton steps (hinge)
 
 
+def _y_coordinates(factor: np.ndarray, offset: np.ndarray, matrix: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The coordinates y = T z of the QR factor K = Q T that both solvers work in: (T, Q'k, the rows A T^-1,
+    their norms, which norms are non-zero). A rank-deficient K gets a ridge of RANK_TOLERANCE * |K| on z."""
+    n = matrix.shape[1]
+    orthogonal, triangular = np.linalg.qr(factor)
+    diagonal = np.abs(np.diag(triangular))
+    if diagonal.size < n or diagonal.min() <= RANK_TOLERANCE * max(float(diagonal.max(initial=0.0)), 1.0):
+        ridge = RANK_TOLERANCE * max(float(np.max(np.abs(factor), initial=0.0)), 1.0)
+        factor, offset = np.vstack([factor, ridge * np.eye(n)]), np.concatenate([offset, np.zeros(n)])
+        orthogonal, triangular = np.linalg.qr(factor)
+    centre = orthogonal.T @ offset
+    scaled = np.linalg.solve(triangular.T, matrix.T).T         # A T^-1: the rows of A in y coordinates
+    norms = np.sqrt(np.einsum("ij,ij->i", scaled, scaled))
+    return triangular, centre, scaled, norms, norms > 0.0
+
+
 def solve_least_squares_qp(factor: np.ndarray, offset: np.ndarray, matrix: np.ndarray, bound: np.ndarray,
                            *, tolerance: float = FEASIBILITY_TOLERANCE) -> QpSolution:
     """min ||K z + k||^2 s.t. A z <= b, K of full column rank (Goldfarb-Idnani dual active-set method).
@@ -67,16 +84,7 @@ def solve_least_squares_qp(factor: np.ndarray, offset: np.ndarray, matrix: np.nd
     no positive hinge row) gets a ridge of RANK_TOLERANCE * |K| on z, the minimum-norm tie-break.
     """
     rows, n = matrix.shape
-    orthogonal, triangular = np.linalg.qr(factor)
-    diagonal = np.abs(np.diag(triangular))
-    if diagonal.size < n or diagonal.min() <= RANK_TOLERANCE * max(float(diagonal.max(initial=0.0)), 1.0):
-        ridge = RANK_TOLERANCE * max(float(np.max(np.abs(factor), initial=0.0)), 1.0)
-        factor, offset = np.vstack([factor, ridge * np.eye(n)]), np.concatenate([offset, np.zeros(n)])
-        orthogonal, triangular = np.linalg.qr(factor)
-    centre = orthogonal.T @ offset
-    scaled = np.linalg.solve(triangular.T, matrix.T).T         # A T^-1: the rows of A in y coordinates
-    norms = np.sqrt(np.einsum("ij,ij->i", scaled, scaled))
-    nonzero = norms > 0.0
+    triangular, centre, scaled, norms, nonzero = _y_coordinates(factor, offset, matrix)
     if np.any(~nonzero & (bound < -tolerance)):
         return QpSolution(None, "infeasible", np.zeros(rows), 0)
     safe = np.where(nonzero, norms, 1.0)
@@ -139,16 +147,7 @@ def solve_least_squares_qp_daqp(factor: np.ndarray, offset: np.ndarray, matrix: 
     multipliers (for ||K z + k||^2 and the rows as given). Optional (the daqp package); cross-checked against
     :func:`solve_least_squares_qp` on the planner's own QPs (tests/test_planning_oracles.py)."""
     rows, n = matrix.shape
-    orthogonal, triangular = np.linalg.qr(factor)
-    diagonal = np.abs(np.diag(triangular))
-    if diagonal.size < n or diagonal.min() <= RANK_TOLERANCE * max(float(diagonal.max(initial=0.0)), 1.0):
-        ridge = RANK_TOLERANCE * max(float(np.max(np.abs(factor), initial=0.0)), 1.0)
-        factor, offset = np.vstack([factor, ridge * np.eye(n)]), np.concatenate([offset, np.zeros(n)])
-        orthogonal, triangular = np.linalg.qr(factor)
-    centre = orthogonal.T @ offset
-    scaled = np.linalg.solve(triangular.T, matrix.T).T         # A T^-1: the rows of A in y coordinates
-    norms = np.sqrt(np.einsum("ij,ij->i", scaled, scaled))
-    nonzero = norms > 0.0
+    triangular, centre, scaled, norms, nonzero = _y_coordinates(factor, offset, matrix)
     if np.any(~nonzero & (bound < -tolerance)):
         return QpSolution(None, "infeasible", np.zeros(rows), 0)
     accepted = tolerance * (1.0 + float(np.max(np.abs(centre), initial=0.0)))
