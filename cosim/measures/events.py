@@ -48,15 +48,22 @@ def emergency_brake_episodes(vehicle_id: np.ndarray, step: np.ndarray, accel_m_s
 
     A row is hard braking when ``accel_m_s2 < -(decel_m_s2 + DECEL_TOLERANCE_M_S2)`` and ``distance_m <=
     radius_m`` (centre distance to the ego [m]); the tolerance keeps a driver braking at exactly its own
-    decel of 4.5 m/s2, which SUMO reports as -4.500000000000002, from counting as braking harder than that. An episode is a maximal run of such rows of one vehicle at consecutive
-    steps; a step without such a row (braking eased, or the vehicle out of range) ends it.
+    decel of 4.5 m/s2, which SUMO reports as -4.500000000000002, from counting as braking harder than that. An
+    episode is a maximal run of such rows of one vehicle at consecutive steps; a step without such a row
+    (braking eased, or the vehicle out of range) ends it.
     """
+    braking = (np.asarray(accel_m_s2, float) < -(decel_m_s2 + DECEL_TOLERANCE_M_S2)) \
+        & (np.asarray(distance_m, float) <= radius_m)
+    return _episode_count(vehicle_id, step, braking)
+
+
+def _episode_count(vehicle_id: np.ndarray, step: np.ndarray, braking: np.ndarray) -> int:
+    """Number of maximal runs of ``braking`` rows of one vehicle at consecutive steps (rows in any order)."""
     if len(vehicle_id) == 0:
         return 0
     codes, _ = pd.factorize(np.asarray(vehicle_id))
     step = np.asarray(step, dtype=np.int64)
-    braking = (np.asarray(accel_m_s2, float) < -(decel_m_s2 + DECEL_TOLERANCE_M_S2)) \
-        & (np.asarray(distance_m, float) <= radius_m)
+    braking = np.asarray(braking, bool)
     order = np.lexsort((step, codes))
     codes, step, braking = codes[order], step[order], braking[order]
     continues = np.zeros(codes.shape, dtype=bool)
@@ -93,6 +100,4 @@ def brakes_caused_episodes(vehicle_id: np.ndarray, step: np.ndarray, accel_m_s2:
     holds drivers braking for their own leaders or their own speed schedules."""
     accel = np.asarray(accel_m_s2, float)
     hard = accel < -(decel_m_s2 + DECEL_TOLERANCE_M_S2)
-    led = ego_led_rows(step, rel_s_m, rel_d_m, width_m, ego_width_m, hard)
-    return emergency_brake_episodes(np.asarray(vehicle_id)[led], np.asarray(step)[led], accel[led],
-                                    np.zeros(int(led.sum())), decel_m_s2=decel_m_s2, radius_m=0.0)
+    return _episode_count(vehicle_id, step, ego_led_rows(step, rel_s_m, rel_d_m, width_m, ego_width_m, hard))
