@@ -363,7 +363,6 @@ class EgoController:
         self._plan: ActivePlan | None = None
         self._taken_over = False
         self._respecting = False
-        self._ego_accel_m_s2 = 0.0
         self._free_accel_m_s2 = 0.0  # [m/s2] the IDM acceleration without gap alignment, this step
         self._longitudinal_now = parameters.longitudinal  # the speed controller's parameters this step
         self._clock_rate = 1.0  # [-] rate of the plan's clock in the last step (_advance_clock)
@@ -411,7 +410,6 @@ class EgoController:
         self.neighbours_dropped += len(sensed) - len(neighbours)
         self.last_neighbours = sensed
         self._accelerations = self._acceleration_filter.update(neighbours, dt)
-        self._ego_accel_m_s2 = vehicle.accel_m_s2
         longitudinal = self._longitudinal(vehicle)
         self._longitudinal_now = longitudinal
         self._free_accel_m_s2 = idm_acceleration(vehicle.speed_m_s, leaders(
@@ -569,7 +567,7 @@ class EgoController:
         before the end of an ending lane, the alignment with the chosen gap while waiting, and the creep of
         a change out of an ending lane at (almost) rest."""
         p, plan = self.parameters, self._plan
-        longitudinal = self._longitudinal(vehicle)
+        longitudinal = self._longitudinal_now  # this step's, from command()
         if math.isfinite(lane_end) and lane_end - longitudinal.lane_end_margin_m \
                 < vehicle.speed_m_s ** 2 / (2.0 * LATE_STOP_FACTOR * longitudinal.stop_decel_m_s2):
             # too late to stop ``lane_end_margin_m`` short of the end at LATE_STOP_FACTOR x the stop
