@@ -192,7 +192,9 @@ def test_running_run_past_the_grace_period_is_abandoned(tmp_path: Path) -> None:
         deadline = time.monotonic() + SIGNAL_WAIT_S
         while not (endless / RUN_LOG_FILE).exists() and time.monotonic() < deadline:
             time.sleep(0.02)
-        os.kill(os.getpid(), signal.SIGTERM)
+        # to this thread, not the main one: the kernel may hand a process-directed signal to any thread that
+        # does not block it, and the main thread, blocked waiting for the run, then does not wake by itself
+        signal.pthread_kill(threading.get_ident(), signal.SIGTERM)
 
     def not_for_the_test(*_: object) -> None:
         raise AssertionError("SIGTERM reached the test instead of the sweep")

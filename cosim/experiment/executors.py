@@ -90,6 +90,7 @@ class _Stopped(Exception):
 
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)  # the sweep's to handle, never a run process's
+WAIT_POLL_S = 0.1  # [s] longest wait of the sweep's main thread for a run (see LocalExecutor.run)
 
 
 def remove_leftovers(folder: Path) -> None:
@@ -402,11 +403,17 @@ class LocalExecutor:
         finished: set[str] = set()
         try:
             futures = [threads.submit(execute, task) for task in tasks]
-            for future in concurrent.futures.as_completed(futures):
-                outcome = future.result()
-                if outcome is not None:
-                    finished.add(outcome.row["key"])
-                    yield outcome
+            pending = set(futures)
+            while pending:
+                # waits of at most WAIT_POLL_S: the kernel may hand a SIGINT/SIGTERM to any thread, and
+                # Python runs its handler only once the main thread (this one) is back in Python code
+                done, pending = concurrent.futures.wait(pending, timeout=WAIT_POLL_S,
+                                                        return_when=concurrent.futures.FIRST_COMPLETED)
+                for future in [future for future in futures if future in done]:  # submission order
+                    outcome = future.result()
+                    if outcome is not None:
+                        finished.add(outcome.row["key"])
+                        yield outcome
         finally:  # interrupted: stop handing out runs, kill the children so waiting threads return
             self._stopping.set()
             if any(not future.done() for future in futures):
