@@ -18,7 +18,7 @@ import pytest
 from cosim.control import ControllerParameters, EgoController, LaneMission, LongitudinalParameters, MergeMission
 from cosim.control.controller import CREEP_SPEED_M_S, LANE_END_CHANGE_MARGIN_M
 from cosim.control.gaps import FollowerModel, GapParameters, choose_gap, follower_braking
-from cosim.control.longitudinal import idm_acceleration, leaders, next_speed
+from cosim.control.longitudinal import cah_acceleration, idm_acceleration, leaders, next_speed
 from cosim.planning import ObstacleState
 from cosim.sumo.fake_kernel import FakeKernel, FakeRoad
 from cosim.sumo.kernel import NeighbourState, RunOptions
@@ -204,16 +204,81 @@ def neighbour(rel_s: float, rel_d: float, speed: float, lateral_speed: float = 0
 
 def test_a_car_merging_in_from_the_next_lane_is_a_leader_before_it_overlaps() -> None:
     """A car 20 m ahead in the next lane (3.2 m left) moving right at 1 m/s overlaps the ego laterally
-    (|d| < 1.8 m) after 1.4 s: a leader with a 2 s merge horizon, not with 1 s, and not when it moves
-    away; the speed command then equals the IDM's with that leader."""
+    (|d| < 1.8 m) after 1.4 s: a merging leader with a 2 s merge horizon, not with 1 s, and not when it
+    moves away. Its gap is the one at the start of the overlap: 15 m now, closing at 20 - 15 m/s for 1.4 s,
+    8 m; the speed command is the IDM's behind it, braking at most stop_decel_m_s2 (it is a prediction)."""
     merging = neighbour(20.0, 3.2, 15.0, lateral_speed=-1.0)
-    assert leaders([merging], LENGTH_M, 1.8, merge_horizon_s=2.0) == [(15.0, 15.0)]
+    assert leaders([merging], LENGTH_M, 1.8, merge_horizon_s=2.0) == [(15.0, 15.0, 0.0, True)]
+    assert leaders([merging], LENGTH_M, 1.8, merge_horizon_s=2.0, ego_speed_m_s=20.0) == [
+        pytest.approx((15.0 - 5.0 * 1.4, 15.0, 0.0, True))]
     assert leaders([merging], LENGTH_M, 1.8, merge_horizon_s=1.0) == []
     assert leaders([neighbour(20.0, 3.2, 15.0, lateral_speed=+1.0)], LENGTH_M, 1.8, merge_horizon_s=2.0) == []
     parameters = LongitudinalParameters(desired_speed_m_s=25.0, merge_horizon_s=2.0)
-    expected = 20.0 + DT_S * idm_acceleration(20.0, [(15.0, 15.0)], parameters)
+    unbounded = idm_acceleration(20.0, [(8.0, 15.0)], parameters)
+    assert unbounded < -parameters.stop_decel_m_s2  # a car already in the lane at 8 m: harder braking
+    expected = 20.0 + DT_S * max(unbounded, -parameters.stop_decel_m_s2)
     assert next_speed(20.0, [merging], LENGTH_M, 1.8, parameters, DT_S) == pytest.approx(expected, abs=1e-12)
-    assert expected < 20.0 - DT_S * 3.0  # it brakes (the free road would accelerate)
+    in_lane = neighbour(13.0, 0.0, 15.0)  # the same gap of 8 m, overlapping now: the IDM's full braking
+    assert next_speed(20.0, [in_lane], LENGTH_M, 1.8, parameters, DT_S) == pytest.approx(20.0 + DT_S * unbounded)
+
+
+def test_a_car_on_a_converging_road_or_oncoming_is_not_a_merging_leader() -> None:
+    """A car whose road converges with the ego's (its velocity carries it 5.4 m/s towards the ego's path in
+    the ego's frame) but which keeps to its lane (``merge_vd_m_s`` 0: its lane does not join the ego's) is
+    no leader; the same car whose lane joins the ego's (``merge_vd_m_s`` = ``rel_vd_m_s``, a zipper) is.
+    Measured before: the bundled ramp's ego braked at 9 m/s2 for highway cars beside the ramp, and the
+    intersection's ego at 6-9 m/s2 for an oncoming car 24 m to its side."""
+    beside = NeighbourState(**{**vars(neighbour(8.7, 13.2, 25.0)), "rel_vd_m_s": -5.8, "merge_vd_m_s": 0.0})
+    assert leaders([beside], LENGTH_M, 1.8, merge_horizon_s=2.0) == []
+    joining = NeighbourState(**{**vars(beside), "merge_vd_m_s": -5.8})
+    assert leaders([joining], LENGTH_M, 1.8, merge_horizon_s=2.0) == [pytest.approx((8.7 - LENGTH_M, 25.0, 0.0, True))]
+    unknown = NeighbourState(**{**vars(beside), "merge_vd_m_s": None})  # a kernel that does not say: rel_vd
+    assert leaders([unknown], LENGTH_M, 1.8, merge_horizon_s=2.0) == leaders([joining], LENGTH_M, 1.8,
+                                                                            merge_horizon_s=2.0)
+
+
+@pytest.mark.sumo
+def test_sumo_kernel_says_which_neighbours_lanes_join_the_egos_path(tmp_path) -> None:
+    """On the bundled ramp a highway car beside the ego on the ramp approaches its path in the ego's frame
+    (the roads converge) but drives into the next lane: ``merge_vd_m_s`` is its own lateral speed, 0. On a
+    zipper (the ramp's lane and the mainline's right lane become one) the ramp car's lane joins the ego's:
+    ``merge_vd_m_s`` is ``rel_vd_m_s``."""
+    from cosim.sumo.libsumo_kernel import LibsumoKernel
+    from cosim.sumo.netbuild import net_file
+    from test_wild_networks import ZIPPER_CONNECTIONS, ZIPPER_EDGES, ZIPPER_NODES, build
+
+    def neighbours_after(net, vehicles, steps: int) -> dict[str, NeighbourState]:
+        kernel = LibsumoKernel()
+        kernel.start(RunOptions(net_file=net, step_length_s=DT_S))
+        try:
+            for vehicle_id, edges, lane, pos, speed in vehicles:
+                kernel.add_vehicle(vehicle_id, edges, depart_lane_index=lane, depart_pos_m=pos, depart_speed_m_s=speed)
+            for _ in range(steps):
+                kernel.step()
+            return {n.vehicle_id: n for n in kernel.neighbours("ego", 100.0)}
+        finally:
+            kernel.close()
+
+    import sumolib
+    ramp = net_file("ramp")
+    network = sumolib.net.readNet(str(ramp))
+    ramp_lane, highway_lane = network.getLane("ramp_in_0"), network.getLane("hw_in_0")
+    ego_pos = 230.0  # [m] where the ramp still converges with the highway (measured: 12 m apart, -5.4 m/s)
+    x, y = sumolib.geomhelper.positionAtShapeOffset(ramp_lane.getShape(), ego_pos)
+    highway_pos = sumolib.geomhelper.polygonOffsetWithMinimumDistanceToPoint((x, y), highway_lane.getShape())
+    found = neighbours_after(ramp, [("ego", ["ramp_in", "merge"], 0, ego_pos, 15.0),
+                                    ("car", ["hw_in", "merge"], 0, highway_pos + 5.0, 15.0)], 1)
+    car = found["car"]
+    assert abs(car.rel_vd_m_s) > 0.5 and car.rel_vd_m_s * car.rel_d_m < 0.0  # converging in the ego's frame
+    assert car.merge_vd_m_s == pytest.approx(0.0, abs=1e-9)
+
+    zipper = build(tmp_path, "zipper", ZIPPER_NODES, ZIPPER_EDGES, ZIPPER_CONNECTIONS, node_types={"J1": "zipper"})
+    zipper_net = sumolib.net.readNet(str(zipper))
+    main_length, ramp_length = zipper_net.getEdge("E0").getLength(), zipper_net.getEdge("E3").getLength()
+    found = neighbours_after(zipper, [("ego", ["E0", "E1"], 0, main_length - 40.0, 15.0),
+                                      ("car", ["E3", "E1"], 0, ramp_length - 30.0, 15.0)], 1)
+    car = found["car"]
+    assert abs(car.rel_vd_m_s) > 0.5 and car.merge_vd_m_s == car.rel_vd_m_s
 
 
 # --- 5: right of way and signals on by default ----------------------------------------------------------------
@@ -260,21 +325,72 @@ def test_desired_speed_is_the_limit_times_the_factor_and_the_ego_accelerates_lik
     assert kernel.ego_state("ego").speed_m_s == pytest.approx(27.0, abs=0.05)
 
 
+def test_the_ego_slows_for_a_lower_limit_ahead_at_the_stop_deceleration() -> None:
+    """Limit 20 m/s, then 10 m/s from 400 m (a junction's turn): the desired speeds are 0.9 x the limits,
+    18 and 9 m/s. The ego brakes from where the speed that reaches 9 m/s at b = stop_decel_m_s2 = 3 m/s2
+    by the zone, taken at the step's end, -b dt + sqrt((b dt)^2 + 9^2 + 2 b d), falls below 18 m/s
+    (d = ((18 + b dt)^2 - (b dt)^2 - 9^2) / (2 b) = 42.3 m before the zone), at b and no harder, and enters
+    the zone at 9 m/s (one step of slack); before, it held 18 m/s to the zone, where SUMO braked it at
+    6 m/s2."""
+    kernel = FakeKernel(FakeRoad(length_m=3000.0, speed_limit_m_s=20.0, speed_zones=((400.0, 10.0),)))
+    kernel.start(RunOptions(step_length_s=DT_S))
+    add(kernel, "ego", 0, 200.0, 18.0)
+    kernel.step()
+    controller = EgoController(kernel, "quintic", ControllerParameters(), LaneMission("ego", 0))
+    assert kernel.speed_limits_ahead("ego", 300.0) == ((200.0, 10.0),)  # inserted at the first step
+    drive(controller, kernel, 15.0)
+    fronts = np.array([float(row["lane_pos_m"]) for row in controller.rows])
+    speeds = np.array([float(row["speed_m_s"]) for row in controller.rows])
+    braking = np.diff(speeds) / DT_S
+    first_brake = fronts[:-1][braking < -1e-6][0]
+    start = 400.0 - ((18.0 + 0.3) ** 2 - 0.3 ** 2 - 9.0 ** 2) / 6.0
+    assert start <= first_brake <= start + 18.0 * DT_S  # the step that passes it
+    assert braking.min() >= -3.0 - 1e-9
+    assert speeds[fronts >= 400.0][0] <= 9.0 + 3.0 * DT_S
+    assert speeds[-1] == pytest.approx(9.0, abs=0.05)  # and the zone's desired speed after it
+
+
 # --- speed model oracle: a closing leader -------------------------------------------------------------------
 
 def test_idm_with_a_closing_leader_matches_the_formula() -> None:
     """v = 20 m/s, leader 30 m ahead at 15 m/s: s* = s0 + v T + v dv / (2 sqrt(a b)) = 2 + 30 + 100 / (2
     sqrt(6)) = 52.41 m; IDM a = 3 [1 - (20/27)^4 - (52.41/30)^2] = -7.04 m/s2 (the interaction term alone
-    turns a free-road +2.1 m/s2 into hard braking); the IIDM (default) at z = s*/s = 1.747 >= 1:
-    a = 3 (1 - z^2) = -6.16 m/s2."""
-    parameters = LongitudinalParameters(desired_speed_m_s=27.0, improved=False)
+    turns a free-road +2.1 m/s2 into hard braking); the IIDM at z = s*/s = 1.747 >= 1:
+    a = 3 (1 - z^2) = -6.16 m/s2 (both without the ACC blend, coolness 0)."""
+    parameters = LongitudinalParameters(desired_speed_m_s=27.0, improved=False, coolness=0.0)
     desired_gap = 2.0 + 20.0 * 1.5 + 20.0 * 5.0 / (2.0 * math.sqrt(3.0 * 2.0))
     expected = 3.0 * (1.0 - (20.0 / 27.0) ** 4 - (desired_gap / 30.0) ** 2)
     assert idm_acceleration(20.0, [(30.0, 15.0)], parameters) == pytest.approx(expected, abs=1e-12)
     assert expected == pytest.approx(-6.0, abs=1.1)
-    improved = LongitudinalParameters(desired_speed_m_s=27.0)
+    improved = LongitudinalParameters(desired_speed_m_s=27.0, coolness=0.0)
     assert idm_acceleration(20.0, [(30.0, 15.0)], improved) == pytest.approx(
         3.0 * (1.0 - (desired_gap / 30.0) ** 2), abs=1e-12)
+
+
+def test_acc_model_blends_the_iidm_with_the_constant_acceleration_heuristic() -> None:
+    """The default speed model is the ACC model (Kesting, Treiber & Helbing 2010), c = 0.99, b = 2 m/s2.
+    The closing leader above (30 m, 15 m/s, not accelerating): CAH = -(v - v_l)^2 / (2 s) = -25/60 m/s2,
+    ACC = 0.01 a_IIDM + 0.99 (a_CAH + b tanh((a_IIDM - a_CAH) / b)). A car cut in 4 m ahead at 24 m/s (ego
+    21 m/s): the IIDM brakes at its 9 m/s2 limit, the ACC model at b tanh(...) ~ b plus 1 % of the IIDM's
+    unclipped -77 m/s2, under 3 m/s2, as a driver would for a car pulling away. A standing car 20 m ahead at 20 m/s needs v^2 / (2 s) = 10 m/s2: both
+    brake at the limit."""
+    acc = LongitudinalParameters(desired_speed_m_s=27.0)
+    iidm = LongitudinalParameters(desired_speed_m_s=27.0, coolness=0.0)
+    a_iidm = idm_acceleration(20.0, [(30.0, 15.0)], iidm)
+    a_cah = -25.0 / 60.0
+    assert cah_acceleration(20.0, 30.0, 15.0, 0.0, 3.0) == pytest.approx(a_cah, abs=1e-12)
+    assert idm_acceleration(20.0, [(30.0, 15.0)], acc) == pytest.approx(
+        0.01 * a_iidm + 0.99 * (a_cah + 2.0 * math.tanh((a_iidm - a_cah) / 2.0)), abs=1e-12)
+    assert idm_acceleration(21.0, [(4.0, 24.0)], iidm) == -9.0
+    assert -3.0 < idm_acceleration(21.0, [(4.0, 24.0)], acc) < -2.0
+    # the leader brakes at 4 m/s2 and would stop within the gap first: CAH = v^2 a_l / (v_l^2 - 2 s a_l)
+    assert cah_acceleration(20.0, 30.0, 15.0, -4.0, 3.0) == pytest.approx(400.0 * -4.0 / (225.0 + 240.0))
+    assert cah_acceleration(20.0, 20.0, 0.0, 0.0, 3.0) == -10.0  # standing, not braking: -v^2 / (2 s)
+    assert cah_acceleration(20.0, 20.0, 0.0, -2.0, 3.0) == pytest.approx(400.0 * -2.0 / 80.0)
+    assert idm_acceleration(20.0, [(20.0, 0.0)], acc) == idm_acceleration(20.0, [(20.0, 0.0)], iidm) == -9.0
+    assert idm_acceleration(20.0, [(80.0, 20.0)], acc) == idm_acceleration(20.0, [(80.0, 20.0)], iidm)  # free
+    with pytest.raises(ValueError, match="coolness"):
+        LongitudinalParameters(coolness=1.0)
 
 
 # --- gap selection -----------------------------------------------------------------------------------------
@@ -552,6 +668,11 @@ def test_exit_deceleration_and_speed_cap_closed_forms() -> None:
     braking = math.sqrt(CREEP_SPEED_M_S ** 2 + 2.0 * 3.0 * (4.91 - CREEP_SPEED_M_S * 1.22))
     assert cap == pytest.approx(min(5.62 - a * DT_S, braking))
     assert exit_speed_cap(0.5, 2.0, 4.0, 3.0, DT_S) == pytest.approx(0.5)  # creep: room / inside
+    # room to spare at 20 m/s (60 m needed of 150 m): the cap is the speed that just fits, 150 / 3 = 50 m/s,
+    # under the braking cap; not the present speed (which kept a merging ego from accelerating)
+    braking = math.sqrt(CREEP_SPEED_M_S ** 2 + 2.0 * 3.0 * (150.0 - CREEP_SPEED_M_S * 3.0))
+    assert exit_speed_cap(20.0, 150.0, 3.0, 3.0, DT_S) == pytest.approx(min(50.0, braking))
+    assert exit_speed_cap(20.0, 150.0, 3.0, 3.0, DT_S) > 20.0 + 3.0 * DT_S
 
 
 def test_an_ego_inside_the_lane_end_margin_stops_short_of_the_end_without_a_violent_stop() -> None:
@@ -622,7 +743,7 @@ def test_a_turned_body_is_covered_by_its_lane_aligned_box() -> None:
     assert (d, length, width) == pytest.approx((3.24 - 2.5 * math.sin(a), 5.0 * math.cos(a) + 1.8 * math.sin(a),
                                                  5.0 * math.sin(a) + 1.8 * math.cos(a)))
     assert leaders([neighbour(4.64, 3.24, 1.4)], LENGTH_M, 1.8) == []
-    assert leaders([turned], LENGTH_M, 1.8) == [pytest.approx((4.64 - 2.5 - 0.5 * length, 1.4))]
+    assert leaders([turned], LENGTH_M, 1.8) == [pytest.approx((4.64 - 2.5 - 0.5 * length, 1.4, 0.0, False))]
     obstacle = neighbour_to_obstacle(turned, 0.5)
     assert (obstacle.d, obstacle.length, obstacle.width) == pytest.approx((0.5 + d, length, width))
     assert footprint(neighbour(4.64, 3.24, 1.4)) == (3.24, 5.0, 1.8)  # upright: the body itself

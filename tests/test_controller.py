@@ -136,7 +136,7 @@ def test_planner_failure_falls_back_to_keeping_the_lane() -> None:
 
 
 def test_idm_equilibrium_gap_and_leaders_in_both_lanes() -> None:
-    p = LongitudinalParameters(desired_speed_m_s=30.0, improved=False)
+    p = LongitudinalParameters(desired_speed_m_s=30.0, improved=False, coolness=0.0)  # the IDM's formulas
     v = 20.0  # [m/s], leader at the same speed
     desired = p.min_gap_m + v * p.time_headway_s
     equilibrium = desired / math.sqrt(1.0 - (v / p.desired_speed_m_s) ** p.exponent)
@@ -144,7 +144,7 @@ def test_idm_equilibrium_gap_and_leaders_in_both_lanes() -> None:
     assert idm_acceleration(v, [(equilibrium * 0.9, v)], p) < 0 < idm_acceleration(v, [(equilibrium * 1.1, v)], p)
     # the IIDM (the default): equilibrium exactly at s* = s0 + v T; beyond it a_free (1 - z^(2 a / a_free)),
     # z = s* / s, so a leader twice s* ahead takes almost nothing off the free acceleration
-    improved = LongitudinalParameters(desired_speed_m_s=30.0)
+    improved = LongitudinalParameters(desired_speed_m_s=30.0, coolness=0.0)
     free = improved.max_accel_m_s2 * (1.0 - (v / 30.0) ** improved.exponent)
     assert idm_acceleration(v, [(desired, v)], improved) == pytest.approx(0.0, abs=1e-12)
     assert idm_acceleration(v, [(2.0 * desired, v)], improved) == pytest.approx(
@@ -162,8 +162,8 @@ def test_idm_equilibrium_gap_and_leaders_in_both_lanes() -> None:
     assert kernel.offset_from_lane("ego", 0) == pytest.approx(0.5 * LANE_WIDTH_M)
     found = leaders(kernel.neighbours("ego", 100.0), ego.length_m, ego.width_m)
     closing = 2 * DT_S * (EGO_SPEED_M_S - 15.0)  # [m] the ego gained on both in the two steps
-    assert [gap for gap, _ in sorted(found)] == pytest.approx([40.0 - closing - 5.0, 50.0 - closing - 5.0])
-    assert [speed for _, speed in found] == [15.0, 15.0]
+    assert [leader.gap_m for leader in sorted(found)] == pytest.approx([40.0 - closing - 5.0, 50.0 - closing - 5.0])
+    assert [(leader.speed_m_s, leader.merging) for leader in found] == [(15.0, False), (15.0, False)]
 
 
 def test_perception_uses_the_reference_lane_frame() -> None:

@@ -466,3 +466,31 @@ def test_sumo_lateral_offsets_are_those_of_sumos_collision_check(straight_road: 
         assert abs(centre_offset - offsets[-1][1]) > 0.5 * 5.0 * math.sin(turned[-1][2]) - 0.05
     finally:
         kernel.close()
+
+
+@pytest.mark.sumo
+def test_sumo_speed_limits_ahead_follow_the_route_through_the_junction() -> None:
+    """On the bundled intersection, an ego in the left-turn lane of west_near: the lanes ahead are the
+    junction's internal lanes of the left turn (9.26 m/s) and north_out (13.89 m/s), at the distances the
+    network's lane lengths give, nearest first; beyond the horizon nothing."""
+    import sumolib
+    from cosim.sumo.netbuild import net_file
+    net = net_file("intersection")
+    network = sumolib.net.readNet(str(net), withInternal=True)
+    kernel = LibsumoKernel()
+    kernel.start(RunOptions(net_file=net))
+    try:
+        kernel.add_vehicle("ego", ["west_near", "north_out"], depart_lane_index=1, depart_pos_m=100.0,
+                           depart_speed_m_s=0.0)
+        kernel.step()
+        ahead = kernel.speed_limits_ahead("ego", 300.0)
+        to_end = network.getLane("west_near_1").getLength() - kernel.ego_state("ego").lane_pos_m
+        (first, turn_limit), *rest = ahead
+        assert first == pytest.approx(to_end) and turn_limit == pytest.approx(9.26)
+        internal = [limit for _, limit in rest[:-1]]
+        assert all(limit == pytest.approx(9.26) for limit in internal)
+        assert rest[-1][1] == pytest.approx(13.89)  # north_out, after the internal lanes of the turn
+        assert [distance for distance, _ in ahead] == sorted(distance for distance, _ in ahead)
+        assert kernel.speed_limits_ahead("ego", first - 1.0) == ()
+    finally:
+        kernel.close()

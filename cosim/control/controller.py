@@ -58,8 +58,10 @@ from cosim.sumo.kernel import NeighbourState, SimulationKernel, VehicleState, la
 RECENTRE_TOLERANCE_M = 0.05  # [m] without a plan, an ego further than this from its lane centre re-centres
 CREEP_SPEED_M_S = 1.0  # [m/s] below this a running lateral plan is paused ("hold")
 LATE_STOP_FACTOR = 1.5  # [-] a lane-end stop needing more than this x stop_decel_m_s2 is moved to the lane end
+LIMITS_AHEAD_MARGIN_M = 10.0  # [m] lanes ahead are looked at up to the braking distance at b plus this
 AT_END_ROOM_M = 2.0  # [m] closer than this to the exit point of an ending lane a change out runs from rest
 STANDSTILL_LATERAL_SPEED_M_S = 0.2  # [m/s] peak lateral speed of a change out of an ending lane at rest
+SIDESWIPE_LOOKAHEAD_S = 0.5  # [s] a vehicle coming alongside this long after a lateral stop would end counts
 CLOCK_RATE_ACCEL_M_S2 = 0.5  # [m/s2] lateral acceleration a plan's clock may add per step as its rate rises
 LANE_END_CHANGE_MARGIN_M = 1.0  # [m] during a manoeuvre at a lane end the ego may drive to this short of it
 DURATION_STEP_S = 0.25  # [s] a bounded manoeuvre's duration grows in these steps until it keeps the bounds
@@ -241,11 +243,16 @@ def exit_speed_cap(speed_m_s: float, room_m: float, inside_s: float, stop_decel_
     speed; above it the ego brakes towards it at :func:`exit_deceleration` instead of in one step:
     measured, a resumed change 7.6 m before its exit point cut 4.74 -> 2.54 m/s in one step), and never
     faster than lets it brake at ``stop_decel_m_s2`` to creep speed in time for a creep over the rest (a
-    replan may lengthen the inside time; this keeps the braking for it comfortable)."""
+    replan may lengthen the inside time; this keeps the braking for it comfortable). Where the room is
+    enough at the present speed, the cap is room / inside, so the ego may accelerate up to the speed that
+    just fits (a cap at the present speed held an ego merging from the bundled acceleration lane at 20.2 m/s
+    for 2 s beside traffic at 24 m/s: time lost where SUMO's driver accelerated at 3 m/s2)."""
     before_creep = room_m - CREEP_SPEED_M_S * inside_s
     braking_cap = math.sqrt(CREEP_SPEED_M_S ** 2 + 2.0 * stop_decel_m_s2 * max(before_creep, 0.0))
     if speed_m_s > CREEP_SPEED_M_S and room_m > 0.0:
-        return min(max(speed_m_s - exit_deceleration(speed_m_s, room_m, inside_s) * dt, 0.0), braking_cap)
+        deceleration = exit_deceleration(speed_m_s, room_m, inside_s)
+        if deceleration > 0.0:
+            return min(max(speed_m_s - deceleration * dt, 0.0), braking_cap)
     return min(room_m / inside_s, braking_cap)
 
 
@@ -366,6 +373,7 @@ class EgoController:
         self._free_accel_m_s2 = 0.0  # [m/s2] the IDM acceleration without gap alignment, this step
         self._longitudinal_now = parameters.longitudinal  # the speed controller's parameters this step
         self._clock_rate = 1.0  # [-] rate of the plan's clock in the last step (_advance_clock)
+        self._moves = (0.0, 0.0)  # [m] the lateral moves commanded in the last two steps, the latest first
         self._ego_ceiling_m_s = math.inf  # [m/s] the fastest the ego will drive over a plan, this step
         self._acceleration_filter = AccelerationFilter(parameters.acceleration_filter_s)
         self._accelerations: dict[str, float] = {}
@@ -415,8 +423,8 @@ class EgoController:
         self._free_accel_m_s2 = idm_acceleration(vehicle.speed_m_s, leaders(
             neighbours, vehicle.length_m, vehicle.width_m, longitudinal.lateral_margin_m,
             merge_horizon_s=longitudinal.merge_horizon_s, ego_lateral_speed_m_s=vehicle.lateral_speed_m_s,
-            ego_lateral_shift_m=self._planned_shift(now, longitudinal.merge_horizon_s)),
-            longitudinal)
+            ego_lateral_shift_m=self._planned_shift(now, longitudinal.merge_horizon_s),
+            ego_speed_m_s=vehicle.speed_m_s), longitudinal)
         replanned = fallback = False
         lane_ends = kernel.lane_ends(ego_id)
         lane_ending = vehicle.lane_index < len(lane_ends) and math.isfinite(lane_ends[vehicle.lane_index])
@@ -479,6 +487,7 @@ class EgoController:
                 kernel.respect_right_of_way(ego_id, near_junction)
                 self._respecting = near_junction
         kernel.track(ego_id, vehicle.distance_m + speed * dt, d_next, reference)
+        self._moves = (d_next - (offset if math.isfinite(offset) else plan_d), self._moves[0])
         if fallback:
             self.planner_fallbacks += 1
         row = self._row(vehicle, now, offset, plan_d, replanned, fallback)
@@ -496,6 +505,10 @@ class EgoController:
           SUMO's drivers change lanes there from rest (else it could never progress: measured, an ego in
           "hold" 1.1 m before the end of the acceleration lane to the end of the run);
         * a vehicle alongside on the side the ego moves to closer than LATERAL_CLEARANCE_M stops it;
+        * one that will be alongside (now or within the time a jerk-limited lateral stop takes, plus
+          SIDESWIPE_LOOKAHEAD_S) within that clearance plus the stop's distance slows the lateral motion to
+          rest at the planner's jerk bound (:meth:`_lateral_stop_rate`), instead of stopping it in one step
+          when it is beside (measured: a creeping change at 1 m/s sideways stopped in one step, 108 m/s3);
         * the rate rises by at most CLOCK_RATE_ACCEL_M_S2 x dt / (the plan's peak lateral speed) per step, so
           that leaving a hold adds at most that lateral acceleration (a rate jumping from 0.16 to 1 within
           0.3 s as the ego drove off was a 1.3 m/s lateral speed in three steps)."""
@@ -506,13 +519,69 @@ class EgoController:
             rate, holding = max(slowest, 0.0) / CREEP_SPEED_M_S, True
             if not plan.aborting and plan.exit_by_m - vehicle.distance_m < AT_END_ROOM_M:
                 rate, holding = max(rate, plan.standstill_rate), False
-        if self._sideswipe_risk(vehicle, neighbours, now, dt):
+        risk = self._sideswipe_risk(vehicle, neighbours, now, dt)
+        if risk == "beside":
             rate, holding = 0.0, True
+        elif risk == "coming":
+            rate = min(rate, self._lateral_stop_rate(plan, now, dt))
+            holding = holding or rate <= 0.0
         rate = min(rate, self._clock_rate + CLOCK_RATE_ACCEL_M_S2 * dt / max(plan.peak_lateral_speed, 1e-6))
+        if risk != "beside":  # a stop for a car beside may be abrupt; every other change of rate is smooth
+            rate = self._jerk_limited_rate(plan, now, dt, rate)
         if holding:
             self.state = "hold"
         plan.start_time_s += dt * (1.0 - rate)
         self._clock_rate = rate
+
+    def _plan_move(self, plan: ActivePlan, now: float, dt: float, rate: float) -> float:
+        """[m] the lateral move of the coming step at clock ``rate`` (before the clock is moved)."""
+        t = now - plan.start_time_s
+        return float(plan.trajectory.d(t + rate * dt)) - float(plan.trajectory.d(t))
+
+    def _rate_for_move(self, plan: ActivePlan, now: float, dt: float, move: float) -> float:
+        """The clock rate in [0, 1] whose coming move is ``move`` [m] (bisection: the move grows with the
+        rate while the plan moves one way; the nearest end when out of reach)."""
+        low, high = 0.0, 1.0
+        direction = math.copysign(1.0, self._plan_move(plan, now, dt, 1.0))
+        if direction * move <= 0.0:
+            return 0.0
+        if direction * move >= direction * self._plan_move(plan, now, dt, 1.0):
+            return 1.0
+        for _ in range(30):
+            middle = 0.5 * (low + high)
+            if direction * self._plan_move(plan, now, dt, middle) < direction * move:
+                low = middle
+            else:
+                high = middle
+        return 0.5 * (low + high)
+
+    def _jerk_limited_rate(self, plan: ActivePlan, now: float, dt: float, rate: float) -> float:
+        """``rate`` [-], changed as little as needed for the third difference of the commanded lateral
+        positions to stay within j dt^3 (j: the planner's jerk bound): the coming move within j dt^3 of the
+        last move plus its change. A rate that rises or falls with the speed or the traffic beside then adds
+        no jerk beyond the bound (measured: a clock rate rising from 0.4 to 1 in the last second of a plan
+        compressed its braking phase: 9.6 m/s3)."""
+        last, before = self._moves
+        expected, allowed = 2.0 * last - before, self.parameters.planner.max_lat_jerk_m_s3 * dt ** 3
+        move = self._plan_move(plan, now, dt, rate)
+        if abs(move - expected) <= allowed:
+            return rate
+        return self._rate_for_move(plan, now, dt, min(max(move, expected - allowed), expected + allowed))
+
+    def _lateral_stop_rate(self, plan: ActivePlan, now: float, dt: float) -> float:
+        """Clock rate [-] for the next step of a lateral stop at the planner's jerk bound j: the lateral
+        acceleration towards rest changes by at most j dt per step and is at most sqrt(2 j |v|), so it is
+        back at 0 when the speed v is (a stop from v takes 2 sqrt(|v| / j) and covers about half that times
+        |v|). From the commanded moves: v = last move / dt, a = (last - the one before) / dt^2."""
+        last, before = self._moves
+        along = math.copysign(1.0, self._plan_move(plan, now, dt, 1.0))
+        magnitude = along * last / dt
+        if magnitude <= 0.0:
+            return 0.0
+        jerk = self.parameters.planner.max_lat_jerk_m_s3
+        towards = along * (last - before) / dt ** 2
+        towards = max(towards - jerk * dt, -math.sqrt(2.0 * jerk * magnitude))
+        return self._rate_for_move(plan, now, dt, along * max(0.0, magnitude + towards * dt) * dt)
 
     def _apply_style(self, now: float, vehicle: VehicleState, neighbours: tuple[NeighbourState, ...],
                      offset: float, target: int | None) -> None:
@@ -595,7 +664,7 @@ class EgoController:
                            dt, stop_distance_m=stop, accel_cap_m_s2=cap,
                            ego_lateral_speed_m_s=vehicle.lateral_speed_m_s,
                            ego_lateral_shift_m=self._planned_shift(now, longitudinal.merge_horizon_s))
-        speed = min(speed, max(inside_cap, 0.0))
+        speed = min(speed, max(inside_cap, 0.0), self._limits_ahead_cap(vehicle, longitudinal))
         if changing_out and vehicle.speed_m_s <= CREEP_SPEED_M_S + 1e-9:
             speed = min(speed, CREEP_SPEED_M_S)  # creeping stays creeping (plans were checked at that speed)
         if changing_out and speed < CREEP_SPEED_M_S:
@@ -613,6 +682,24 @@ class EgoController:
             speed = min(speed, max(0.0, lane_end - longitudinal.lane_end_margin_m) / dt)
         return speed
 
+    def _limits_ahead_cap(self, vehicle: VehicleState, longitudinal: LongitudinalParameters) -> float:
+        """Speed cap [m/s] from the lanes ahead with a lower desired speed (``speed_limit_factor`` x the
+        limit, e.g. a junction's turn): the speed from which the ego reaches each at the deceleration b =
+        ``stop_decel_m_s2`` (that of the lane-end stop), min_i sqrt(v_i^2 + 2 b d_i) taken at the end of
+        the step (v' = -b dt + sqrt(b^2 dt^2 + v_i^2 + 2 b d_i), so the step's braking is at most b); inf
+        when none.
+        Without it the desired speed of the present lane held until the turn, where SUMO's right of way
+        (speed mode 25) braked the ego at 6 m/s2 (measured on the bundled intersection, every seed at
+        400 veh/h/lane; SUMO's own driver brakes there alike)."""
+        p, b = self.parameters, longitudinal.stop_decel_m_s2
+        horizon = vehicle.speed_m_s ** 2 / (2.0 * b) + LIMITS_AHEAD_MARGIN_M
+        b_dt = b * self.kernel.step_length_s
+        cap = math.inf
+        for distance, limit in self.kernel.speed_limits_ahead(self.mission.ego_id, horizon):
+            target = min(p.longitudinal.desired_speed_m_s, p.speed_limit_factor * limit)
+            cap = min(cap, -b_dt + math.sqrt(b_dt * b_dt + target * target + 2.0 * b * max(distance, 0.0)))
+        return cap
+
     @staticmethod
     def _follower_acceleration(obstacle: ObstacleState) -> float:
         """[m/s2] the acceleration a vehicle behind the ego is predicted with (see :meth:`_plan_ttc`)."""
@@ -624,22 +711,40 @@ class EgoController:
         return obstacle.s < 0.0 and abs(obstacle.d - ego.d) < 0.5 * (obstacle.width + ego.width)
 
     def _sideswipe_risk(self, vehicle: VehicleState, neighbours: tuple[NeighbourState, ...], now: float,
-                        dt: float) -> bool:
-        """Whether the plan's next lateral move brings the ego within ``LATERAL_CLEARANCE_M`` [m] of a
-        vehicle alongside (longitudinal overlap of the bodies) on the side it moves to."""
+                        dt: float) -> str | None:
+        """``"beside"`` when the plan's next lateral move brings the ego within ``LATERAL_CLEARANCE_M`` [m]
+        of a vehicle alongside (longitudinal overlap of the bodies) on the side it moves to; ``"coming"`` when
+        a vehicle on that side is alongside, or will be within the time a jerk-limited lateral stop takes
+        plus ``SIDESWIPE_LOOKAHEAD_S`` (both at their present speeds), closer than that clearance plus the
+        stop's lateral distance; else None."""
         plan = self._plan
         assert plan is not None
         move = plan.d_at(now + dt) - plan.d_at(now)
         if abs(move) < 1e-9:
-            return False
+            return None
+        lateral_speed = abs(self._moves[0]) / dt
+        jerk = self.parameters.planner.max_lat_jerk_m_s3
+        stop_s = 2.0 * math.sqrt(lateral_speed / jerk)
+        stop_m = 0.5 * lateral_speed * stop_s + abs(move)
+        horizon = stop_s + SIDESWIPE_LOOKAHEAD_S
+        risk = None
         for n in neighbours:
             rel_d, length, width = footprint(n)
-            if abs(n.rel_s_m) >= 0.5 * (vehicle.length_m + length) or rel_d * move <= 0.0:
+            if rel_d * move <= 0.0:
                 continue
             clearance = abs(rel_d) - 0.5 * (vehicle.width_m + width)
-            if clearance - abs(move) < LATERAL_CLEARANCE_M:
-                return True
-        return False
+            half = 0.5 * (vehicle.length_m + length)
+            if abs(n.rel_s_m) < half:
+                if clearance - abs(move) < LATERAL_CLEARANCE_M:
+                    return "beside"
+                if clearance - stop_m < LATERAL_CLEARANCE_M:
+                    risk = "coming"
+                continue
+            closing = (vehicle.speed_m_s - n.rel_vs_m_s) * math.copysign(1.0, n.rel_s_m)  # [m/s] > 0: nearer
+            if closing > 0.0 and (abs(n.rel_s_m) - half) / closing <= horizon \
+                    and clearance - stop_m < LATERAL_CLEARANCE_M:
+                risk = "coming"
+        return risk
 
     def _longitudinal(self, vehicle: VehicleState) -> LongitudinalParameters:
         """The speed controller's parameters with the desired speed of the ego's lane now: its limit times

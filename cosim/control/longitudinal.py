@@ -9,8 +9,13 @@ with ``s`` the bumper-to-bumper gap to a leader and ``dv = v - v_leader`` the cl
 interaction term is evaluated for every *leader*: a neighbour whose centre is ahead of the ego's centre
 and whose lateral extent overlaps the ego's (``|rel_d| < (w_ego + w_other) / 2 + lateral_margin``), so a
 straddling ego keeps its gap in both lanes it occupies, or will overlap it within ``merge_horizon_s`` at
-the present lateral speeds (a car merging in from another lane, e.g. at a zipper). The most restrictive
-leader wins; the result is clipped to [-max_decel, a_max].
+the present lateral speeds (a car merging in from another lane, e.g. at a zipper, or the leader of the lane
+the ego moves into). Such a *merging* leader counts at the gap it will have when the overlap begins, and
+the braking it can ask for is at most ``stop_decel_m_s2``: it is a prediction, the one the ego's TTC check
+makes with the same braking limit (``follow_rollout``), and the lateral motion can still wait (measured: a
+car passing alongside in the target lane, 1 m ahead and 3 m/s faster, was a leader at a negative gap: a
+0.5 s stop at 9 m/s2 in the middle of a lane change). The most restrictive leader wins; the result is
+clipped to [-max_decel, a_max].
 
 ``v0`` is the controller's desired speed (``ControllerParameters.speed_limit_factor`` x the lane's limit,
 capped by ``desired_speed_m_s``, which may be ``inf``); ``a_max`` defaults to the acceleration of SUMO's
@@ -21,7 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import numpy as np
 
@@ -48,6 +53,10 @@ class LongitudinalParameters:
                                          # this time (at the present lateral speeds) is a leader already
     improved: bool = True                # [-] the IIDM (Treiber & Kesting 2013) instead of the IDM: no
                                          # interaction below s*/s = 1, free-road approach unchanged
+    coolness: float = 0.99               # [-] c of the ACC model (Kesting, Treiber & Helbing 2010): below the
+                                         # constant-acceleration heuristic's value the IDM is blended with it,
+                                         # so a leader that cuts in close but pulls away is not braked for as
+                                         # for a standing car; 0: the IDM alone
 
     def __post_init__(self) -> None:
         if not (self.desired_speed_m_s > 0 and not math.isnan(self.desired_speed_m_s)):
@@ -61,18 +70,33 @@ class LongitudinalParameters:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
+        if not 0.0 <= self.coolness < 1.0:
+            raise ValueError(f"coolness must be in [0, 1), got {self.coolness!r}")
+
+
+class Leader(NamedTuple):
+    """A vehicle the ego follows: bumper gap [m], speed [m/s], acceleration [m/s2], and whether it only
+    will overlap the ego laterally (within the merge horizon; the gap is then the one at the start of the
+    overlap)."""
+
+    gap_m: float
+    speed_m_s: float
+    acceleration_m_s2: float = 0.0
+    merging: bool = False
 
 
 def leaders(neighbours: Sequence[NeighbourState], ego_length_m: float, ego_width_m: float,
             lateral_margin_m: float = 0.0, *, merge_horizon_s: float = 0.0,
             ego_lateral_speed_m_s: float = 0.0, ego_lateral_shift_m: float | None = None,
-            ) -> list[tuple[float, float]]:
-    """(bumper gap [m], leader speed [m/s]) of every neighbour ahead of the ego that overlaps it laterally
-    now or, moving sideways at its present speed, within ``merge_horizon_s`` [s] relative to the ego, which
-    moves sideways by ``ego_lateral_shift_m`` [m] over the horizon (its plan's; default its present
-    ``ego_lateral_speed_m_s`` [m/s] x the horizon: a plan that ends earlier must not make a car beyond its
-    target lane a leader). The relative offset is taken as linear in time, so checking both ends suffices
-    for "moving towards": the closest approach over the horizon."""
+            ego_speed_m_s: float | None = None) -> list[Leader]:
+    """Every neighbour ahead of the ego that overlaps it laterally now, or, moving sideways at its present
+    speed (``merge_vd_m_s``, see :class:`NeighbourState`), within ``merge_horizon_s`` [s] relative to the
+    ego, which moves sideways by ``ego_lateral_shift_m`` [m] over the horizon (its plan's; default its
+    present ``ego_lateral_speed_m_s`` [m/s] x the horizon: a plan that ends earlier must not make a car
+    beyond its target lane a leader). The relative offset is taken as linear in time, so checking both ends
+    suffices for "moving towards": the closest approach over the horizon. A merging leader's gap is the one
+    at the time the overlap begins, with both at their present speeds (the ego's ``ego_speed_m_s`` [m/s];
+    None: the gap now)."""
     found = []
     for n in neighbours:
         if n.rel_s_m <= 0.0:
@@ -80,11 +104,18 @@ def leaders(neighbours: Sequence[NeighbourState], ego_length_m: float, ego_width
         d_now, length, width = footprint(n)  # the box covering its (possibly turned) body
         reach = 0.5 * (ego_width_m + width) + lateral_margin_m
         shift = ego_lateral_speed_m_s * merge_horizon_s if ego_lateral_shift_m is None else ego_lateral_shift_m
-        d_later = d_now + float(n.rel_vd_m_s) * merge_horizon_s - shift
+        approach = n.rel_vd_m_s if n.merge_vd_m_s is None else n.merge_vd_m_s  # see NeighbourState
+        d_later = d_now + float(approach) * merge_horizon_s - shift
         crosses = d_now * d_later <= 0.0  # passes the ego's centre line within the horizon
-        if abs(d_now) >= reach and abs(d_later) >= reach and not crosses:
-            continue
-        found.append((n.rel_s_m - 0.5 * (ego_length_m + length), float(n.rel_vs_m_s)))
+        gap = n.rel_s_m - 0.5 * (ego_length_m + length)
+        if abs(d_now) < reach:
+            found.append(Leader(gap, float(n.rel_vs_m_s), float(n.accel_m_s2)))
+        elif abs(d_later) < reach or crosses:
+            closing = abs(d_now - d_later) / merge_horizon_s  # [m/s] > 0: it moves from beyond reach to within
+            enters_s = (abs(d_now) - reach) / closing
+            if ego_speed_m_s is not None:
+                gap += (float(n.rel_vs_m_s) - ego_speed_m_s) * enters_s
+            found.append(Leader(gap, float(n.rel_vs_m_s), float(n.accel_m_s2), merging=True))
     return found
 
 
@@ -114,16 +145,44 @@ def _leader_acceleration(v: float, free: float, gap: float, leader_speed: float,
     return free + p.max_accel_m_s2 * (1.0 - z * z) if z >= 1.0 else free
 
 
-def idm_acceleration(speed_m_s: float, leader_gaps: Sequence[tuple[float, float]],
+def cah_acceleration(speed_m_s: float, gap_m: float, leader_speed_m_s: float, leader_accel_m_s2: float,
+                     max_accel_m_s2: float) -> float:
+    """[m/s2] the constant-acceleration heuristic (Kesting, Treiber & Helbing 2010, eq. 2.5): the
+    acceleration that just avoids a collision if the leader keeps its acceleration (at most a_max) and the
+    ego reacts at once: v^2 a_l / (v_l^2 - 2 s a_l) where a braking leader would stop first
+    (a_l < 0 and v_l (v - v_l) <= -2 s a_l), else a_l - (v - v_l)^2 Theta(v - v_l) / (2 s) (a standing
+    leader that does not brake, a_l = 0: -v^2 / (2 s), not the first case's 0 / 0)."""
+    v, v_l, s = speed_m_s, leader_speed_m_s, gap_m
+    a_l = min(leader_accel_m_s2, max_accel_m_s2)
+    if a_l < 0.0 and v_l * (v - v_l) <= -2.0 * s * a_l:
+        return v * v * a_l / (v_l * v_l - 2.0 * s * a_l)
+    return a_l - (max(v - v_l, 0.0) ** 2) / (2.0 * s)
+
+
+def idm_acceleration(speed_m_s: float, leader_gaps: Sequence[tuple[float, float] | Leader],
                      parameters: LongitudinalParameters) -> float:
-    """IDM (IIDM when ``improved``) acceleration [m/s2] at ``speed_m_s`` behind the given (gap [m], leader
-    speed [m/s]) leaders: the most restrictive one, clipped to [-max_decel, a_max]."""
+    """Acceleration [m/s2] at ``speed_m_s`` behind the given leaders (:class:`Leader`, or (gap [m], leader
+    speed [m/s]) pairs of a leader at constant speed): for each, the IDM (the IIDM when ``improved``),
+    blended with :func:`cah_acceleration` where it brakes harder, as the ACC model does (Kesting, Treiber &
+    Helbing 2010, eq. 2.6, coolness c = ``coolness``):
+    (1 - c) a_IIDM + c [a_CAH + b tanh((a_IIDM - a_CAH) / b)]; a merging leader asks for at most
+    ``stop_decel_m_s2`` of braking. The most restrictive leader wins, clipped to [-max_decel, a_max]."""
     p = parameters
     v = max(0.0, speed_m_s)
     free = _free_acceleration(v, p)
     acceleration = free
-    for gap, leader_speed in leader_gaps:
-        acceleration = min(acceleration, _leader_acceleration(v, free, gap, leader_speed, p))
+    for leader in leader_gaps:
+        gap, leader_speed = leader[0], leader[1]
+        behind = _leader_acceleration(v, free, gap, leader_speed, p)
+        if p.coolness > 0.0 and gap > 0.0:
+            heuristic = cah_acceleration(v, gap, leader_speed, getattr(leader, "acceleration_m_s2", 0.0),
+                                         p.max_accel_m_s2)
+            if behind < heuristic:
+                b = p.comfortable_decel_m_s2
+                behind = (1.0 - p.coolness) * behind + p.coolness * (heuristic + b * math.tanh((behind - heuristic) / b))
+        if getattr(leader, "merging", False):  # a prediction (see the module docstring)
+            behind = max(behind, -p.stop_decel_m_s2)
+        acceleration = min(acceleration, behind)
     return max(-p.max_decel_m_s2, min(p.max_accel_m_s2, acceleration))
 
 
@@ -137,7 +196,7 @@ def next_speed(speed_m_s: float, neighbours: Sequence[NeighbourState], ego_lengt
     bound (the alignment with a chosen gap, ``cosim.control.gaps``), never below ``-max_decel``."""
     gaps = leaders(neighbours, ego_length_m, ego_width_m, parameters.lateral_margin_m,
                    merge_horizon_s=parameters.merge_horizon_s, ego_lateral_speed_m_s=ego_lateral_speed_m_s,
-                   ego_lateral_shift_m=ego_lateral_shift_m)
+                   ego_lateral_shift_m=ego_lateral_shift_m, ego_speed_m_s=speed_m_s)
     acceleration = idm_acceleration(speed_m_s, gaps, parameters)
     if math.isfinite(stop_distance_m):
         acceleration = min(acceleration, stop_acceleration(speed_m_s, stop_distance_m, parameters))
@@ -191,5 +250,5 @@ def follow_rollout(speed_m_s: float, times_s: np.ndarray, ego_d_m: np.ndarray, e
     return s, v
 
 
-__all__ = ["LongitudinalParameters", "follow_rollout", "idm_acceleration", "leaders", "next_speed",
+__all__ = ["Leader", "LongitudinalParameters", "cah_acceleration", "follow_rollout", "idm_acceleration", "leaders", "next_speed",
            "stop_acceleration"]

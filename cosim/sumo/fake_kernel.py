@@ -40,6 +40,9 @@ class FakeRoad:
     speed_limit_m_s: float = 50.0
     lane_end_m: tuple[tuple[int, float], ...] = ()  # (lane index, x [m]) of lanes that end before the road
     #                                               does (an acceleration lane); the others run to its end
+    speed_zones: tuple[tuple[float, float], ...] = ()  # (x [m], limit [m/s]) from where another limit holds
+    #                                                  (all lanes), increasing x; before the first,
+    #                                                  ``speed_limit_m_s``
 
 
 @dataclass(frozen=True)
@@ -291,9 +294,20 @@ class FakeKernel:
         return max(0.0, end - vehicle.front_x_m)
 
     def speed_limit_m_s(self, ego_id: str) -> float:
-        """The road's speed limit [m/s] (not enforced: nobody in the fake kernel drives by itself)."""
-        self._vehicle(ego_id)
-        return self.road.speed_limit_m_s
+        """The road's speed limit [m/s] at the front bumper: of the last speed zone begun, else the road's
+        (not enforced: nobody in the fake kernel drives by itself)."""
+        front = self._vehicle(ego_id).front_x_m
+        limit = self.road.speed_limit_m_s
+        for start_m, zone_limit in self.road.speed_zones:
+            if start_m <= front:
+                limit = zone_limit
+        return limit
+
+    def speed_limits_ahead(self, ego_id: str, horizon_m: float) -> tuple[tuple[float, float], ...]:
+        """The speed zones that begin ahead of the front bumper within ``horizon_m`` [m]."""
+        front = self._vehicle(ego_id).front_x_m
+        return tuple((start_m - front, limit) for start_m, limit in self.road.speed_zones
+                     if 0.0 < start_m - front <= horizon_m)
 
     def respect_right_of_way(self, ego_id: str, respect: bool) -> None:
         """No junctions on the fake road: nothing to respect."""

@@ -100,6 +100,13 @@ class NeighbourState(VehicleState):
     rel_heading_rad: float = 0.0  # [rad] the body's heading relative to its own lane's direction (towards
     #                               higher lane indices positive): SUMO turns a body moving sideways, most
     #                               at low speed, where it pivots about the rear (measured 23 degrees at 1.4 m/s)
+    merge_vd_m_s: float | None = None  # [m/s] the lateral speed (towards higher d) at which it will approach
+    #                               the ego's path, for the speed model's merge horizon: ``rel_vd_m_s`` where
+    #                               its lane joins the ego's path ahead (a zipper), else only its own lateral
+    #                               speed in its lane (a car on a road converging with the ego's, or crossing
+    #                               or oncoming, follows its lane: measured, cars on the highway beside the
+    #                               bundled on-ramp were braked for at 9 m/s2 as merging leaders, an oncoming
+    #                               car at the intersection at 6-9 m/s2); None: ``rel_vd_m_s``
 
 
 @dataclass(frozen=True)
@@ -161,6 +168,11 @@ class SimulationKernel(Protocol):
     def speed_limit_m_s(self, ego_id: str) -> float:
         """Speed limit of the vehicle's lane [m/s] (SUMO: lane limit x the vehicle's speed factor is not
         applied; the controller chooses its own desired speed below this)."""
+
+    def speed_limits_ahead(self, ego_id: str, horizon_m: float) -> tuple[tuple[float, float], ...]:
+        """(distance [m] from the front bumper to where a lane begins, that lane's speed limit [m/s]) of
+        the lanes after the present one the vehicle drives over on its route within ``horizon_m`` [m]
+        (junctions' internal lanes included), nearest first."""
 
     def respect_right_of_way(self, ego_id: str, respect: bool) -> None:
         """While ``respect`` is true SUMO caps the commanded speed by its own safe speed, the junction's

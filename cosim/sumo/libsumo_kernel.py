@@ -57,6 +57,7 @@ Backend = Literal["libsumo", "traci"]
 NeighbourQuery = Literal["context", "scan"]
 GUI_VIEW_ID = "View #0"  # sumo-gui's first (only) view
 CONTEXT_MARGIN_M = 30.0  # [m] extra subscription radius: covers front-bumper vs centre distances (trucks)
+LIMITS_AHEAD_M = 300.0  # [m] speed_limits_ahead looks this far past the end of the present lane at most
 LATERAL_TOLERANCE_M = 1e-6  # [m] a lateral command below this is "hold the lane"
 HOLD_DEAD_BAND_M = 1e-4  # [m] SUMO does not execute a changeSublane below about this; such a command is sent
 #                          as exactly 0.0, which SUMO's drivers need to see to help a waiting ego (DESIGN 8)
@@ -124,6 +125,10 @@ class LibsumoKernel:
         self._lane_frames: dict[str, tuple[PolylineFrame, float]] = {}
         self._edge_widths: dict[str, tuple[float, ...]] = {}
         self._ego_paths: dict[tuple[str, str, float], PolylineFrame] = {}
+        self._ego_path_lanes: dict[tuple[str, str, float], frozenset[str]] = {}  # normal lanes of each path
+        self._routes: dict[str, tuple[str, ...]] = {}  # vehicle id -> its route (edges), refreshed on a miss
+        self._lane_links: dict[str, tuple[str, ...]] = {}  # lane id -> the lanes its links lead to
+        self._limits_ahead: dict[tuple[str, str], tuple[tuple[float, float], ...]] = {}  # speed_limits_ahead
         self._collisions: tuple[Collision, ...] = ()
         self._teleported: tuple[str, ...] = ()
         self._arrived: tuple[str, ...] = ()
@@ -478,7 +483,36 @@ class LibsumoKernel:
             covered += frame.length_m
         path = PolylineFrame(points)
         self._ego_paths[key] = path
+        self._ego_path_lanes[key] = frozenset((ego.lane_id, *continuation))
         return path
+
+    def _successors(self, lane_id: str) -> tuple[str, ...]:
+        links = self._lane_links.get(lane_id)
+        if links is None:
+            links = tuple(str(link[0]) for link in self._api.lane.getLinks(lane_id))
+            self._lane_links[lane_id] = links
+        return links
+
+    def _next_normal_lanes(self, vehicle: VehicleState) -> tuple[str, ...]:
+        """The normal lanes a vehicle drives into after its present lane: through its links onto the next
+        edge of its route (from a junction's internal lane, the normal lanes its internal lanes lead to)."""
+        lanes, hops = [vehicle.lane_id], 0
+        if not vehicle.edge_id.startswith(":"):
+            route = self._routes.get(vehicle.vehicle_id)
+            if route is None or vehicle.edge_id not in route:
+                route = self._routes[vehicle.vehicle_id] = tuple(self._api.vehicle.getRoute(vehicle.vehicle_id))
+            if vehicle.edge_id not in route or route.index(vehicle.edge_id) + 1 >= len(route):
+                return ()
+            next_edge = route[route.index(vehicle.edge_id) + 1]
+            found = []
+            for via in self._successors(vehicle.lane_id):
+                for lane in (via, *self._successors(via)) if via.startswith(":") else (via,):
+                    if lane.rsplit("_", 1)[0] == next_edge:
+                        found.append(lane)
+            return tuple(found)
+        while lanes and all(lane.startswith(":") for lane in lanes) and hops < 3:
+            lanes, hops = [nxt for lane in lanes for nxt in self._successors(lane)], hops + 1
+        return tuple(lane for lane in lanes if not lane.startswith(":"))
 
     def _neighbour_values(self, ego_id: str, radius_m: float) -> Mapping[str, Mapping[int, Any]]:
         vehicle = self._api.vehicle
@@ -519,6 +553,7 @@ class LibsumoKernel:
         if not others:
             return ()
         path = self._ego_path(ego, radius_m + CONTEXT_MARGIN_M)
+        path_lanes = self._ego_path_lanes[(ego.lane_id, ego.edge_id, radius_m + CONTEXT_MARGIN_M)]
         ego_s, _, _ = path.project_many([ego.x_m], [ego.y_m])
         s, _, tangent = path.project_many([o.x_m for o in others], [o.y_m for o in others])
         # lateral offsets between front-bumper centres: SUMO's lateral positions, the frame of the ego's own
@@ -539,9 +574,15 @@ class LibsumoKernel:
             vy = other.speed_m_s * math.sin(lane_heading) + left_speed * math.cos(lane_heading)
             rel_vs, rel_vd = velocity_in_frame(vx, vy, float(tangent[i]))
             turned = math.remainder(other.heading_rad - lane_heading, math.tau)
+            # its lane joins the ego's path (it is not on it yet): it converges as the lanes do; else it
+            # follows its lane and approaches the ego's path only by its own lateral speed
+            joins = other.lane_id not in path_lanes and any(lane in path_lanes
+                                                            for lane in self._next_normal_lanes(other))
+            merge_vd = side * rel_vd if joins else side * left_speed
             result.append(NeighbourState(**vars(other), rel_s_m=float(s[i] - ego_s[0]),
                                          rel_d_m=side * float(d[i] - ego_d[0]), rel_vs_m_s=rel_vs,
-                                         rel_vd_m_s=side * rel_vd, rel_heading_rad=side * turned))
+                                         rel_vd_m_s=side * rel_vd, rel_heading_rad=side * turned,
+                                         merge_vd_m_s=merge_vd))
         return tuple(result)
 
     @_sumo_errors
@@ -622,6 +663,45 @@ class LibsumoKernel:
     def speed_limit_m_s(self, ego_id: str) -> float:
         """Speed limit [m/s] of the vehicle's current lane."""
         return self._lane_value(str(self._require().vehicle.getLaneID(ego_id)), "max_speed")
+
+    @_sumo_errors
+    def speed_limits_ahead(self, ego_id: str, horizon_m: float) -> tuple[tuple[float, float], ...]:
+        """The lanes after the present one on the route (SUMO's next links, each with the chain of a
+        junction's internal lanes before it) within ``horizon_m`` [m]: (distance [m] to where each begins,
+        its limit [m/s]). Fixed per lane and route, so asked of SUMO once per lane (up to LIMITS_AHEAD_M)."""
+        vehicle = self._require().vehicle
+        lane_id = str(vehicle.getLaneID(ego_id))
+        ahead = self._limits_ahead.get((ego_id, lane_id))
+        if ahead is None:
+            found, distance = [], 0.0  # from the end of the present lane
+            for lane in self._lanes_after(ego_id, lane_id):
+                if distance > LIMITS_AHEAD_M:
+                    break
+                found.append((distance, self._lane_value(lane, "max_speed")))
+                distance += self._lane_value(lane, "length")
+            ahead = self._limits_ahead[(ego_id, lane_id)] = tuple(found)
+        to_end = self._lane_value(lane_id, "length") - float(vehicle.getLanePosition(ego_id))
+        return tuple((to_end + start, limit) for start, limit in ahead if to_end + start <= horizon_m)
+
+    def _lanes_after(self, ego_id: str, lane_id: str) -> list[str]:
+        """The lanes (internal and normal) the vehicle drives over after ``lane_id``, in order: from a
+        normal lane through each of its next links; from an internal lane to the next normal lane."""
+        def internal_chain(lane: str) -> list[str]:
+            chain = []
+            while lane.startswith(":") and len(chain) < 8:
+                chain.append(lane)
+                following = self._successors(lane)
+                lane = following[0] if following else ""
+            return chain + ([lane] if lane else [])
+
+        if lane_id.startswith(":"):
+            following = self._successors(lane_id)
+            return internal_chain(following[0]) if following else []
+        lanes: list[str] = []
+        for link in self._api.vehicle.getNextLinks(ego_id):  # (lane, prio, open, foe, via, state, dir, length)
+            lanes.extend(internal_chain(str(link[4]))[:-1] if link[4] else [])
+            lanes.append(str(link[0]))
+        return lanes
 
     def _lane_value(self, lane_id: str, name: str) -> float:
         """A lane's fixed ``length`` [m] or ``max_speed`` [m/s], asked of SUMO once per lane and run."""
