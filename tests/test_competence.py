@@ -701,7 +701,8 @@ def test_an_ego_inside_the_lane_end_margin_stops_short_of_the_end_without_a_viol
     assert fronts[-1] <= lane_end - LANE_END_CHANGE_MARGIN_M + 0.05
 
 
-def test_at_the_very_end_of_an_ending_lane_the_change_runs_from_rest_at_a_bounded_lateral_speed() -> None:
+@pytest.mark.parametrize("planner", ["quintic", "ttc-double-quintic"])
+def test_at_the_very_end_of_an_ending_lane_the_change_runs_from_rest_at_a_bounded_lateral_speed(planner: str) -> None:
     """Measured (ramp 1200 veh/h/lane, seed 8): an abort left the ego 1.1 m before the end of the
     acceleration lane at rest, 0.92 m towards the main lane, in "hold" to the end of the run: below creep
     speed the plan's clock runs at v / v_creep, and with no room left to creep the change could never
@@ -709,13 +710,16 @@ def test_at_the_very_end_of_an_ending_lane_the_change_runs_from_rest_at_a_bounde
     rate that keeps its peak lateral speed at STANDSTILL_LATERAL_SPEED_M_S (a time-stretched plan, as smooth
     as the plan itself), as SUMO's drivers change lanes there from rest. Here the ego stands at the exit
     point of lane 0 with lane 1 free: it reaches lane 1 without passing the exit point in lane 0, and drives
-    off with the plan's clock rising at most CLOCK_RATE_ACCEL_M_S2 (the lateral jerk bound holds)."""
+    off with the plan's clock rising at most CLOCK_RATE_ACCEL_M_S2 (the lateral jerk bound holds). With the
+    searching planner too: no change from rest keeps its curvature bound, and it failed at every step (as
+    in the grid: ramp 1600 veh/h/lane, seed 25, in "hold" 1 m before the exit point for 43 s) until such a
+    plan became the closed-form quintic, run time-stretched."""
     from cosim.control.controller import STANDSTILL_LATERAL_SPEED_M_S
     lane_end = 300.0
     kernel = road(lane_end_m=((0, lane_end),))
     add(kernel, "ego", 0, lane_end - LANE_END_CHANGE_MARGIN_M, 0.0)
     kernel.step()
-    controller = EgoController(kernel, "quintic", controller_parameters(25.0), MergeMission("ego", edge_id="road"))
+    controller = EgoController(kernel, planner, controller_parameters(25.0), MergeMission("ego", edge_id="road"))
     drive(controller, kernel, 40.0)
     assert controller.mission_success
     offsets = np.array([row["lane_index"] * LANE_WIDTH_M + row["lateral_offset_m"] for row in controller.rows])
@@ -747,3 +751,20 @@ def test_a_turned_body_is_covered_by_its_lane_aligned_box() -> None:
     obstacle = neighbour_to_obstacle(turned, 0.5)
     assert (obstacle.d, obstacle.length, obstacle.width) == pytest.approx((0.5 + d, length, width))
     assert footprint(neighbour(4.64, 3.24, 1.4)) == (3.24, 5.0, 1.8)  # upright: the body itself
+
+
+# --- measured dense-ramp runs -------------------------------------------------------------------------------
+
+@pytest.mark.sumo
+@pytest.mark.parametrize(("density", "seed"), [(1600.0, 24), (2000.0, 1)])
+def test_measured_dense_ramp_runs_merge_within_the_comfort_bounds(tmp_path, density: float, seed: int) -> None:
+    """Two runs of issue 14's 30-seed grid at commit 15e7970: ramp 1600 veh/h/lane seed 24 merged with an
+    executed peak lateral jerk of 126 m/s3 (a creeping change stopped in one step by a car coming
+    alongside), ramp 2000 seed 1 never merged (a change resumed at rest failed the planner's curvature
+    bound at every step). Now both merge without collision within the planner's 6 m/s3."""
+    from cosim.experiment.runner import RunSpec, run
+    summary = run(RunSpec("ramp", planner="ttc-double-quintic", density_veh_h_lane=density, seed=seed,
+                          duration_s=150.0), tmp_path / "run").summary
+    assert summary["status"] == "ok", summary["error"]
+    assert summary["mission_success"] and summary["collisions"] == 0
+    assert summary["max_lat_jerk_m_s3"] <= 6.0 + 1e-6

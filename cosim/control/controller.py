@@ -61,6 +61,7 @@ LATE_STOP_FACTOR = 1.5  # [-] a lane-end stop needing more than this x stop_dece
 LIMITS_AHEAD_MARGIN_M = 10.0  # [m] lanes ahead are looked at up to the braking distance at b plus this
 AT_END_ROOM_M = 2.0  # [m] closer than this to the exit point of an ending lane a change out runs from rest
 STANDSTILL_LATERAL_SPEED_M_S = 0.2  # [m/s] peak lateral speed of a change out of an ending lane at rest
+STOP_PROFILE_SHARE = 0.7  # [-] of the continuous-time jerk-limited stop's peak deceleration (_lateral_stop_rate)
 SIDESWIPE_LOOKAHEAD_S = 0.5  # [s] a vehicle coming alongside this long after a lateral stop would end counts
 CLOCK_RATE_ACCEL_M_S2 = 0.5  # [m/s2] lateral acceleration a plan's clock may add per step as its rate rises
 LANE_END_CHANGE_MARGIN_M = 1.0  # [m] during a manoeuvre at a lane end the ego may drive to this short of it
@@ -475,6 +476,8 @@ class EgoController:
             self._advance_clock(vehicle, neighbours, now, dt, slowest)
         else:
             self._clock_rate = 1.0  # a new plan starts from the executed lateral state at full rate
+            if self._plan is not None:  # but not into a car beside (a plan replanned every step would never be
+                self._advance_clock(vehicle, neighbours, now, dt, slowest, fresh=True)  # checked otherwise)
         if on_road and (waiting_for is not None or self._asking):
             kernel.ask_for_gap(ego_id, waiting_for, discretionary=route_lane(vehicle, lane_ends) is None)
             self._asking = waiting_for is not None
@@ -495,7 +498,7 @@ class EgoController:
         return row
 
     def _advance_clock(self, vehicle: VehicleState, neighbours: tuple[NeighbourState, ...], now: float, dt: float,
-                       slowest: float) -> None:
+                       slowest: float, *, fresh: bool = False) -> None:
         """Run the plan's clock at a rate [-] of real time for the coming step (``self._clock_rate``):
         * a car cannot move sideways at (almost) rest (SUMO would pivot its body about the rear): below
           creep speed the rate is v / v_creep (v: the lower of the present and the commanded speed), so
@@ -511,11 +514,13 @@ class EgoController:
           when it is beside (measured: a creeping change at 1 m/s sideways stopped in one step, 108 m/s3);
         * the rate rises by at most CLOCK_RATE_ACCEL_M_S2 x dt / (the plan's peak lateral speed) per step, so
           that leaving a hold adds at most that lateral acceleration (a rate jumping from 0.16 to 1 within
-          0.3 s as the ego drove off was a 1.3 m/s lateral speed in three steps)."""
+          0.3 s as the ego drove off was a 1.3 m/s lateral speed in three steps).
+        A ``fresh`` plan (made this step from the executed lateral state, which carries the last rate) gets
+        only the last three."""
         plan = self._plan
         assert plan is not None
         rate, holding = 1.0, False
-        if slowest < CREEP_SPEED_M_S:
+        if slowest < CREEP_SPEED_M_S and not fresh:
             rate, holding = max(slowest, 0.0) / CREEP_SPEED_M_S, True
             if not plan.aborting and plan.exit_by_m - vehicle.distance_m < AT_END_ROOM_M:
                 rate, holding = max(rate, plan.standstill_rate), False
@@ -570,9 +575,11 @@ class EgoController:
 
     def _lateral_stop_rate(self, plan: ActivePlan, now: float, dt: float) -> float:
         """Clock rate [-] for the next step of a lateral stop at the planner's jerk bound j: the lateral
-        acceleration towards rest changes by at most j dt per step and is at most sqrt(2 j |v|), so it is
-        back at 0 when the speed v is (a stop from v takes 2 sqrt(|v| / j) and covers about half that times
-        |v|). From the commanded moves: v = last move / dt, a = (last - the one before) / dt^2."""
+        acceleration towards rest changes by at most j dt per step and is at most STOP_PROFILE_SHARE x
+        sqrt(2 j |v|), so it is back at 0 when the speed v is (at the share 1 of continuous time the steps
+        overshoot: 12 m/s3 at the last one; 0.7 keeps j for stops from 0.3-1.5 m/s). A stop from v takes
+        about 2 sqrt(|v| / j) / STOP_PROFILE_SHARE and covers about half that times |v|. From the commanded
+        moves: v = last move / dt, a = (last - the one before) / dt^2."""
         last, before = self._moves
         along = math.copysign(1.0, self._plan_move(plan, now, dt, 1.0))
         magnitude = along * last / dt
@@ -580,7 +587,7 @@ class EgoController:
             return 0.0
         jerk = self.parameters.planner.max_lat_jerk_m_s3
         towards = along * (last - before) / dt ** 2
-        towards = max(towards - jerk * dt, -math.sqrt(2.0 * jerk * magnitude))
+        towards = max(towards - jerk * dt, -STOP_PROFILE_SHARE * math.sqrt(2.0 * jerk * magnitude))
         return self._rate_for_move(plan, now, dt, along * max(0.0, magnitude + towards * dt) * dt)
 
     def _apply_style(self, now: float, vehicle: VehicleState, neighbours: tuple[NeighbourState, ...],
@@ -715,8 +722,8 @@ class EgoController:
         """``"beside"`` when the plan's next lateral move brings the ego within ``LATERAL_CLEARANCE_M`` [m]
         of a vehicle alongside (longitudinal overlap of the bodies) on the side it moves to; ``"coming"`` when
         a vehicle on that side is alongside, or will be within the time a jerk-limited lateral stop takes
-        plus ``SIDESWIPE_LOOKAHEAD_S`` (both at their present speeds), closer than that clearance plus the
-        stop's lateral distance; else None."""
+        plus ``SIDESWIPE_LOOKAHEAD_S`` (both at their present speeds) while the ego is not yet in its band,
+        closer than that clearance plus the stop's lateral distance; else None."""
         plan = self._plan
         assert plan is not None
         move = plan.d_at(now + dt) - plan.d_at(now)
@@ -724,7 +731,7 @@ class EgoController:
             return None
         lateral_speed = abs(self._moves[0]) / dt
         jerk = self.parameters.planner.max_lat_jerk_m_s3
-        stop_s = 2.0 * math.sqrt(lateral_speed / jerk)
+        stop_s = 2.0 * math.sqrt(lateral_speed / jerk) / STOP_PROFILE_SHARE
         stop_m = 0.5 * lateral_speed * stop_s + abs(move)
         horizon = stop_s + SIDESWIPE_LOOKAHEAD_S
         risk = None
@@ -740,6 +747,8 @@ class EgoController:
                 if clearance - stop_m < LATERAL_CLEARANCE_M:
                     risk = "coming"
                 continue
+            if clearance <= 0.0:  # the ego already reaches into its band: stopping there would only leave it
+                continue          # in its way (going on or back is the TTC check's decision)
             closing = (vehicle.speed_m_s - n.rel_vs_m_s) * math.copysign(1.0, n.rel_s_m)  # [m/s] > 0: nearer
             if closing > 0.0 and (abs(n.rel_s_m) - half) / closing <= horizon \
                     and clearance - stop_m < LATERAL_CLEARANCE_M:
@@ -790,8 +799,20 @@ class EgoController:
         """Plan to ``target_d`` [m] over ``duration`` [s]; return it with its predicted minimum TTC [s].
         With a finite ``room_m`` [m] (the distance to the exit point of an ending lane), a plan whose body
         would not be inside the target lane (within ``inside_tolerance_m`` of ``target_d``) within
-        ``ROOM_SHARE`` of it at the ego's speed is replaced by the closed-form quintic over ``duration``."""
-        result = self.planner.plan(PlanRequest(ego, lane_change(target_d, duration), obstacles))
+        ``ROOM_SHARE`` of it at the ego's speed is replaced by the closed-form quintic over ``duration``, as
+        is a plan the planner cannot make within its comfort bounds there: at the end of the lane, at
+        creep speed or at rest, no lane change keeps the curvature bound, and the change out then runs
+        time-stretched at a bounded lateral speed (:meth:`_advance_clock`; measured: with the searching
+        planner a change resumed at rest 1 m before the exit point failed at every step to the end of the
+        run)."""
+        request = PlanRequest(ego, lane_change(target_d, duration), obstacles)
+        try:
+            result = self.planner.plan(request)
+        except PlanningError:
+            if not math.isfinite(room_m) or self._fitting_planner is self.planner:
+                raise
+            result = self._fitting_planner.plan(request)
+            self.planner_fallbacks += 1
         self.plans_made += 1
         trajectory = result.trajectory
         if self.planner.searches and not result.report.feasible:
