@@ -531,7 +531,9 @@ class EgoController:
             rate = min(rate, self._lateral_stop_rate(plan, now, dt))
             holding = holding or rate <= 0.0
         rate = min(rate, self._clock_rate + CLOCK_RATE_ACCEL_M_S2 * dt / max(plan.peak_lateral_speed, 1e-6))
-        if risk != "beside":  # a stop for a car beside may be abrupt; every other change of rate is smooth
+        if risk != "beside" and (rate < 1.0 or self._clock_rate < 1.0):
+            # a stop for a car beside may be abrupt; every other change of rate is smooth (at rate 1
+            # throughout the plan is followed as planned, its own jerk bounded by the planner)
             rate = self._jerk_limited_rate(plan, now, dt, rate)
         if holding:
             self.state = "hold"
