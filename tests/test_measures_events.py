@@ -66,3 +66,36 @@ def test_brakes_caused_count_only_drivers_whose_leader_is_the_ego() -> None:
     count = brakes_caused_episodes(vid, step.astype(int), acc.astype(float), rel_s.astype(float),
                                    rel_d.astype(float), width, 1.8, decel_m_s2=4.5)
     assert count == 2   # a's first episode (steps 0-1) and e at step 3; a at step 3 is beside, not behind
+
+
+def test_follower_demand_closed_forms() -> None:
+    """The deceleration a follower needs not to reach the ego: a leader at constant speed, the DRAC
+    (v_f - v_l)^2 / (2 s); an accelerating leader counts as one at constant speed; a braking leader that
+    stops first, the stop behind its stopping point v_f^2 |a_l| / (v_l^2 + 2 s |a_l|); a follower slower
+    than a steady leader needs nothing; at a gap <= 0, inf."""
+    from cosim.measures.events import follower_demand_m_s2
+    demand = follower_demand_m_s2(np.array([26.4, 26.4, 20.0, 20.0, 16.0, 20.0]),
+                                  np.array([15.3, 15.3, 20.0, 100.0, 14.0, 0.0]),
+                                  np.array([18.2, 18.2, 10.0, 20.0, 20.0, 5.0]),
+                                  np.array([0.0, 2.0, -4.0, -1.0, 0.0, 0.0]))
+    assert demand[0] == pytest.approx(8.2 ** 2 / 30.6) and demand[1] == demand[0]
+    # 10 (20 - 10) = 100 <= 2 x 20 x 4 = 160: the leader stops first
+    assert demand[2] == pytest.approx(400.0 * 4.0 / (100.0 + 160.0))
+    # at the same speed 100 m behind a leader braking at 1 m/s2: 20 x 0 <= 200, it stops first; the follower
+    # stops 100 m + 200 m further on: 20^2 / (2 x 300)
+    assert demand[3] == pytest.approx(400.0 / 600.0)
+    assert demand[4] == 0.0 and demand[5] == np.inf
+
+
+def test_caused_brakes_need_the_egos_demand() -> None:
+    """The same hard brake of a driver whose leader is the ego counts as caused only where the ego's
+    motion asks at least the stated deceleration of it (an aggressive driver braking at 5.5 m/s2 48 m
+    behind an ego it closes on at 4.6 m/s, a demand of 0.2 m/s2, does not)."""
+    from cosim.measures.events import brakes_caused_episodes
+    vid, step = np.array(["a", "a", "b"]), np.array([0, 1, 0])
+    acc, rel_s, rel_d = np.full(3, -5.5), np.array([-53.4, -53.0, -20.0]), np.zeros(3)
+    width = np.full(3, 1.8)
+    args = (vid, step, acc, rel_s, rel_d, width, 1.8)
+    assert brakes_caused_episodes(*args, decel_m_s2=4.5) == 2  # b, and a's one episode
+    demand = np.array([0.2, 0.2, 3.0])
+    assert brakes_caused_episodes(*args, decel_m_s2=4.5, demand_m_s2=demand, min_demand_m_s2=1.0) == 1  # b only

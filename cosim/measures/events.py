@@ -92,12 +92,37 @@ def ego_led_rows(step: np.ndarray, rel_s_m: np.ndarray, rel_d_m: np.ndarray, wid
     return led
 
 
+def follower_demand_m_s2(follower_speed_m_s: np.ndarray, gap_m: np.ndarray, leader_speed_m_s: np.ndarray,
+                         leader_accel_m_s2: np.ndarray) -> np.ndarray:
+    """Deceleration [m/s2] (>= 0) a follower at bumper gap ``gap_m`` needs so as not to reach its leader if
+    the leader keeps braking as it brakes now (a leader that accelerates is taken at constant speed): the
+    constant-acceleration heuristic (Kesting, Treiber & Helbing 2010, eq. 2.5) read as a demand, with
+    a_l = min(leader acceleration, 0). Where a braking leader stops first (v_l (v_f - v_l) <= 2 s |a_l|):
+    v_f^2 |a_l| / (v_l^2 + 2 s |a_l|), the stop behind the leader's stopping point; else
+    (v_f - v_l)^2 Theta(v_f - v_l) / (2 s) + |a_l| (for a_l = 0 the DRAC of Almqvist et al. 1991); inf at a
+    gap <= 0."""
+    v_f, s = np.asarray(follower_speed_m_s, float), np.asarray(gap_m, float)
+    v_l, a_l = np.asarray(leader_speed_m_s, float), np.minimum(np.asarray(leader_accel_m_s2, float), 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        stops_first = (a_l < 0.0) & (v_l * (v_f - v_l) <= -2.0 * s * a_l)
+        stopping = v_f * v_f * -a_l / (v_l * v_l - 2.0 * s * a_l)
+        closing = np.maximum(v_f - v_l, 0.0) ** 2 / (2.0 * s) - a_l
+        demand = np.where(stops_first, stopping, closing)
+    return np.where(s > 0.0, np.maximum(demand, 0.0), np.inf)
+
+
 def brakes_caused_episodes(vehicle_id: np.ndarray, step: np.ndarray, accel_m_s2: np.ndarray,
                            rel_s_m: np.ndarray, rel_d_m: np.ndarray, width_m: np.ndarray, ego_width_m: float,
-                           *, decel_m_s2: float) -> int:
+                           *, decel_m_s2: float, demand_m_s2: np.ndarray | None = None,
+                           min_demand_m_s2: float = 0.0) -> int:
     """Hard-braking episodes (:func:`emergency_brake_episodes`) of HDVs whose leader is the ego while they
-    brake (:func:`ego_led_rows`): the braking the ego causes, unlike the count within a radius, which also
-    holds drivers braking for their own leaders or their own speed schedules."""
+    brake (:func:`ego_led_rows`) and, with ``demand_m_s2`` (per row, :func:`follower_demand_m_s2` towards
+    the ego), whose braking the ego's motion asks for: a demand of at least ``min_demand_m_s2``. The braking
+    the ego causes, unlike the count within a radius, which also holds drivers braking for their own
+    leaders or their own speed schedules (without the demand, a driver 48 m behind the ego closing at
+    4.6 m/s, a demand of 0.2 m/s2, counted 17 episodes of braking at 5.5 m/s2 in one run)."""
     accel = np.asarray(accel_m_s2, float)
     hard = accel < -(decel_m_s2 + DECEL_TOLERANCE_M_S2)
+    if demand_m_s2 is not None:
+        hard &= np.asarray(demand_m_s2, float) >= min_demand_m_s2
     return _episode_count(vehicle_id, step, ego_led_rows(step, rel_s_m, rel_d_m, width_m, ego_width_m, hard))

@@ -18,7 +18,8 @@ DRAC. Summary definitions (columns of ``cosim.schema``):
 * ``collisions``: distinct unordered vehicle pairs from SUMO's reports and our footprint overlaps.
 * ``hdv_emergency_brakes``: :func:`cosim.measures.events.emergency_brake_episodes` (every HDV within
   100 m of the ego); ``hdv_brakes_caused``: :func:`cosim.measures.events.brakes_caused_episodes` (only
-  HDVs whose leader is the ego while they brake).
+  HDVs whose leader is the ego while they brake, and whose braking the ego's motion asks for: a demand
+  of at least ``caused_demand_m_s2``, :func:`cosim.measures.events.follower_demand_m_s2`).
 * ``ego_teleports``: passed through.
 * comfort columns: :mod:`cosim.measures.comfort`.
 """
@@ -32,7 +33,7 @@ import pandas as pd
 
 from cosim.measures.comfort import comfort_summary
 from cosim.measures.encroachment import post_encroachment
-from cosim.measures.events import (CollisionReport, brakes_caused_episodes, collision_pairs,
+from cosim.measures.events import (CollisionReport, brakes_caused_episodes, collision_pairs, follower_demand_m_s2,
                                    emergency_brake_episodes, own_collision_pairs)
 from cosim.measures.exposure import (per_step_maximum, per_step_minimum, share_below, time_exposed_s,
                                      time_integrated_s2)
@@ -96,6 +97,21 @@ def _finite_min(values: np.ndarray, empty: float) -> float:
     return float(valid.min()) if valid.size else empty
 
 
+def _demand_of_the_ego(ego: pd.DataFrame, rows: np.ndarray, neighbour_steps: pd.DataFrame,
+                       step_length_s: float) -> np.ndarray:
+    """Per neighbour row, the deceleration [m/s2] the ego's motion asks of it as the ego's follower
+    (:func:`follower_demand_m_s2` at the bumper gap; only meaningful for rows behind the ego). The ego's
+    acceleration is its logged ``accel_m_s2``, else the difference of its speeds."""
+    if not len(ego):
+        return np.zeros(len(neighbour_steps))
+    speed = ego["speed_m_s"].to_numpy(dtype=float)
+    accel = (ego["accel_m_s2"].to_numpy(dtype=float) if "accel_m_s2" in ego
+             else np.gradient(speed, step_length_s) if len(speed) > 1 else np.zeros(1))
+    gap = -neighbour_steps["rel_s_m"].to_numpy(dtype=float) - 0.5 * (
+        ego["length_m"].to_numpy(dtype=float)[rows] + neighbour_steps["length_m"].to_numpy(dtype=float))
+    return follower_demand_m_s2(neighbour_steps["speed_m_s"].to_numpy(dtype=float), gap, speed[rows], accel[rows])
+
+
 def _min_pet(ego: pd.DataFrame, ego_step: np.ndarray, neighbours: pd.DataFrame, neighbour_step: np.ndarray,
              step_length_s: float) -> float:
     keys = ("x_m", "y_m", "heading_rad", "length_m", "width_m")
@@ -145,10 +161,13 @@ def summarise(ego_steps: pd.DataFrame, neighbour_steps: pd.DataFrame, *, step_le
         pairs["centre_distance_m"],
         decel_m_s2=parameters.emergency_decel_m_s2, radius_m=parameters.emergency_radius_m)
     ego_width = float(ego["width_m"].iloc[0]) if len(ego) else 0.0
+    rel_s = neighbour_steps["rel_s_m"].to_numpy(dtype=float)
     summary["hdv_brakes_caused"] = brakes_caused_episodes(
-        vehicle_id, neighbour_step, neighbour_steps["accel_m_s2"].to_numpy(dtype=float),
-        neighbour_steps["rel_s_m"].to_numpy(dtype=float), neighbour_steps["rel_d_m"].to_numpy(dtype=float),
-        neighbour_steps["width_m"].to_numpy(dtype=float), ego_width, decel_m_s2=parameters.emergency_decel_m_s2)
+        vehicle_id, neighbour_step, neighbour_steps["accel_m_s2"].to_numpy(dtype=float), rel_s,
+        neighbour_steps["rel_d_m"].to_numpy(dtype=float), neighbour_steps["width_m"].to_numpy(dtype=float),
+        ego_width, decel_m_s2=parameters.emergency_decel_m_s2,
+        demand_m_s2=_demand_of_the_ego(ego, rows, neighbour_steps, step_length_s),
+        min_demand_m_s2=parameters.caused_demand_m_s2)
     summary["ego_teleports"] = int(ego_teleports)
     summary.update(comfort_summary(ego["route_d_m"].to_numpy(dtype=float), ego["x_m"].to_numpy(dtype=float),
                                    ego["y_m"].to_numpy(dtype=float), contiguous_segments(ego_step),
