@@ -4,8 +4,8 @@ Commands:
   cosim plan CASE [--planner NAME ...] [--json] [--out DIR] [--ttc-model MODEL]
       planner-only study on the paper's cases (lane-change-jerk, consecutive, overtaking, half-lane, ablation,
       intersection-avoidance)
-  cosim run SCENARIO [--planner NAME] [--density VEH_H_LANE] [--seed N] [--duration S] [--out DIR] [--gui]
-            [--json]
+  cosim run SCENARIO [--planner NAME] [--density VEH_H_LANE] [--seed N] [--duration S] [--style NAME]
+            [--out DIR] [--gui] [--json]
       one closed-loop SUMO run (SCENARIO: ramp, highway, intersection or a scenario .toml file)
   cosim measures RUN_DIR [--json]
       recompute a run's summary from its stored per-step logs and compare it with its summary.json
@@ -123,14 +123,20 @@ def command_run(args: argparse.Namespace) -> int:
 
     spec = RunSpec(args.scenario, planner=args.planner, density_veh_h_lane=args.density, seed=args.seed,
                    duration_s=args.duration, gui=args.gui, ssm=args.ssm, no_ego_baseline=args.no_ego_baseline,
-                   fcd=args.fcd, sumo_args=tuple(args.sumo_arg or ()),
+                   fcd=args.fcd, sumo_args=tuple(args.sumo_arg or ()), style=args.style or "",
                    gui_screenshots_s=tuple(args.gui_screenshot or ()))
     if args.gui and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise InputError("sumo-gui needs a display, but DISPLAY is not set (run under X11/Wayland or xvfb-run)",
                          field="--gui")
     out = Path(args.out) if args.out else Path("results") / "runs" / (
         f"{Path(args.scenario).stem}-{args.planner}-seed{args.seed}")
-    load_scenario(args.scenario)  # bad input fails here, before anything is printed or SUMO starts
+    scenario = load_scenario(args.scenario)  # bad input fails here, before anything is printed or SUMO starts
+    if args.style:
+        from dataclasses import replace
+        try:
+            replace(scenario.settings.controller, style=args.style)
+        except InputError as error:  # an unknown style (the scenario may define its own)
+            raise InputError(error.message, field="--style") from None
     if not args.json:
         print(f"running {args.scenario} with {args.planner} (seed {args.seed}) into {out}/ ...", file=sys.stderr)
     result = run(spec, out, progress=True)
@@ -306,6 +312,9 @@ def build_parser() -> ArgumentParser:
                           "are highlighted")
     run.add_argument("--gui-screenshot", type=float, action="append", metavar="S",
                      help="with --gui: save the view as OUT/gui_<S>s.png at simulation time S (repeatable)")
+    run.add_argument("--style", metavar="NAME",
+                     help="driving style of the ego (conservative, baseline, aggressive, emergency, adaptive, or "
+                          "one the scenario defines; default: the scenario's [controller] style; docs/styles.md)")
     run.add_argument("--json", action="store_true", help="print the run summary as JSON")
     run.add_argument("--no-ego-baseline", action="store_true",
                      help="also run the same demand without the ego and report throughput_no_ego_veh_h")

@@ -366,6 +366,7 @@ CLI_INPUTS = {  # case: (arguments, words the error line must contain)
     "protected-sumo-option": (["run", "ramp", "--sumo-arg", "seed=3"],
                               ("--sumo-arg", "'seed'", "cannot be overridden")),
     "unknown-option": (["run", "ramp", "--frobnicate"], ("unrecognized arguments: --frobnicate",)),
+    "style-unknown": (["run", "ramp", "--style", "sporty"], ("--style", "unknown style 'sporty'", "'adaptive'")),
 }
 
 

@@ -206,7 +206,7 @@ def test_a_runs_resolved_settings_hold_the_style(tmp_path: Path, style: str) -> 
     fixed style, that style's values in the fields the controller plans with; ego_steps logs the style."""
     path = tmp_path / "styled.toml"
     path.write_text(styles_toml(style, CUSTOM), encoding="utf-8")
-    result = run(RunSpec(str(path), duration_s=63.0), tmp_path / "run")
+    result = run(RunSpec(str(path), duration_s=75.0), tmp_path / "run")  # the ego departs by 68.3 s (seeds 1-3)
     assert result.summary["status"] == "ok", result.summary.get("error")
     controller = read_resolved(tmp_path / "run")["settings"]["controller"]
     assert controller["style"] == style
@@ -265,3 +265,18 @@ def test_an_experiment_configuration_with_an_unknown_style_stops_the_sweep(tmp_p
     quintic = next(r.spec for r in runs if r.spec.planner == "quintic")
     assert quintic.style == "conservative" and quintic.planner_overrides == {"lambda_ttc": 2.0}
     assert next(r.spec for r in runs if r.spec.planner == "sumo").style == ""
+
+
+def test_cosim_run_style_sets_the_runs_style(tmp_path: Path) -> None:
+    """``cosim run ramp --style aggressive``: the bundled ramp (no style of its own) runs with the aggressive
+    style's values (T_safe 1.5 s in the planner), as resolved.json says; a scenario's own style name
+    works the same way, an unknown one is a one-line error (tests/test_reliability.py)."""
+    import contextlib
+    import io
+    from cosim.cli import main
+    with contextlib.redirect_stderr(io.StringIO()), contextlib.redirect_stdout(io.StringIO()):
+        code = main(["run", "ramp", "--style", "aggressive", "--duration", "63", "--out", str(tmp_path / "run")])
+    assert code == 0
+    controller = read_resolved(tmp_path / "run")["settings"]["controller"]
+    assert controller["style"] == "aggressive" and controller["planner"]["t_safe_s"] == 1.5
+    assert set(pd.read_parquet(tmp_path / "run" / "ego_steps.parquet")["driving_style"]) == {"aggressive"}
