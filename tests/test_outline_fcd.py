@@ -52,9 +52,9 @@ FCD_FILE = "fcd_all.xml"
 FCD_ATTRIBUTES = "x,y,angle,speed,posLat,lane,type"
 
 # (scenario, planner, seed, duration [s]); each ego changes lane (the ramp merge, the highway lane
-# change (issue 15 found its example there), the intersection's change to the turning lane and its turn)
+# change of issue 15's example at t = 73.4 s, the intersection's change to the turning lane and its turn)
 RUNS = (("ramp", "ttc-double-quintic", 1, 110.0),
-        ("highway", "ttc-double-quintic", 3, 110.0),
+        ("highway", "ttc-double-quintic", 3, 100.0),
         ("intersection", "ttc-double-quintic", 1, 140.0))
 RUN_IDS = [f"{s}-{p}-seed{n}" for s, p, n, _ in RUNS]
 

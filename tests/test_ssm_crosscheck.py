@@ -79,14 +79,14 @@ MIN_ALIGNED_ROWS = 100        # rows compared without the tilt term, over all ru
 PET_KEYS = ("x_m", "y_m", "heading_rad", "length_m", "width_m")
 
 # (scenario, planner, seed, duration [s]): runs whose ego has TTCs below 10 s with a same-lane leader or
-# follower (measured: minimum TTC 2.16 s, 6.36 s and 1.93 s; warm-up 60 s on both networks), a highway run
-# with adjacent-lane encounters of the turned ego (issue 15 found them in seed 3, before the highway ego
-# entered at 205 m) and an intersection run (crossing, merging).
+# follower (measured: minimum TTC 2.16 s, 6.36 s and 1.93 s; warm-up 60 s on both networks), issue 15's
+# highway run (adjacent-lane encounters of the turned ego) and an intersection run (crossing, merging).
 RUNS = (("ramp", "ttc-double-quintic", 1, 120.0),
         ("highway", "ttc-double-quintic", 4, 150.0),
         ("ramp", "sumo", 1, 120.0),
+        ("highway", "ttc-double-quintic", 3, 100.0),
         ("intersection", "ttc-double-quintic", 1, 140.0))
-ADJACENT_RUN = ("highway", "ttc-double-quintic", 4, 150.0)
+ADJACENT_RUN = ("highway", "ttc-double-quintic", 3, 100.0)
 CROSSING_RUN = ("intersection", "ttc-double-quintic", 1, 140.0)
 ENCOUNTER_ADJACENT = 4
 ENCOUNTERS_MERGING = (5, 6, 7, 8)
@@ -375,7 +375,7 @@ def test_adjacent_lane_encounters_where_an_outline_reaches_across(run_dirs) -> N
     assert unexplained.empty, unexplained[["run", "foe_id", "gap_m", "rel_d_m", "ego_turn_rad"]].to_string()
     in_issue_run = seen[seen["run"] == str(ADJACENT_RUN)]
     assert (np.isfinite(in_issue_run["ttc_s"]) & (in_issue_run["ego_turn_rad"] > TURNED_RAD)).any(), \
-        "the highway run shows no adjacent-lane conflict of the turned ego"
+        "issue 15's highway run shows no adjacent-lane conflict of the turned ego"
 
 
 @pytest.mark.sumo
