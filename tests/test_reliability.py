@@ -536,24 +536,44 @@ def test_sumo_error_mid_run_ends_it_with_a_reason_and_keeps_its_steps(tmp_path: 
     assert pd.read_parquet(tmp_path / "out" / EGO_STEPS_FILE)["time_s"].max() == pytest.approx(EGO_REMOVED_AT_S)
 
 
-@pytest.fixture(scope="module")
-def planner_always_failing(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, dict[str, Any], pd.DataFrame, int]:
-    """``cosim run ramp`` (140 s) whose ttc-double-quintic planner raises PlanningError on every call (a
-    solver failure), with SUMO's ``time-to-teleport`` at 5 s: (exit code, summary, ego steps, plan calls)."""
+def failing_run(folder: Path, scenario: str, *, quintic_too: bool) -> tuple[int, dict[str, Any], pd.DataFrame, int]:
+    """``cosim run SCENARIO`` (140 s) whose ttc-double-quintic planner raises PlanningError on every call (a
+    solver failure), and with ``quintic_too`` the closed-form quintic as well (the controller's stand-in at
+    a lane end), with SUMO's ``time-to-teleport`` at 5 s: (exit code, summary, ego steps, failed calls)."""
+    from cosim.planning.baselines import QuinticPlanner
     from cosim.planning.ttc_double_quintic import TTCDoubleQuinticPlanner
 
     calls = [0]
 
-    def solver_fails(self: TTCDoubleQuinticPlanner, request: object) -> None:
+    def solver_fails(self: object, request: object) -> None:
         calls[0] += 1
-        raise PlanningError("ttc-double-quintic: the QP solver failed (test)")
+        raise PlanningError("the QP solver failed (test)")
 
-    out = tmp_path_factory.mktemp("failing_planner") / "run"
+    out = folder / "run"
     with pytest.MonkeyPatch.context() as patch:
         patch.setattr(TTCDoubleQuinticPlanner, "plan", solver_fails)
-        code, _stdout, _stderr = call_cli(["run", "ramp", "--duration", "140", "--sumo-arg", "time-to-teleport=5",
+        if quintic_too:
+            patch.setattr(QuinticPlanner, "plan", solver_fails)
+        code, _stdout, _stderr = call_cli(["run", scenario, "--duration", "140", "--sumo-arg", "time-to-teleport=5",
                                            "--json", "--out", str(out)])
     return code, read_json(out / SUMMARY_FILE), pd.read_parquet(out / EGO_STEPS_FILE), calls[0]
+
+
+@pytest.fixture(scope="module")
+def planner_always_failing(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, dict[str, Any], pd.DataFrame, int]:
+    """The ramp with every planner failing (the stand-in included): the ego cannot leave its lane."""
+    return failing_run(tmp_path_factory.mktemp("failing_planner"), "ramp", quintic_too=True)
+
+
+@pytest.mark.sumo
+def test_a_planner_failing_at_a_lane_end_is_replaced_by_the_quintic_and_counted(tmp_path: Path) -> None:
+    """The searching planner failing on every call on the ramp: out of the ending lane the controller's
+    closed-form quintic stands in (what no plan can do within the comfort bounds there, creeping or at
+    rest, it does time-stretched), so the ego still merges; every step that used the stand-in is a
+    counted fallback, in the summary and in the step table alike."""
+    code, summary, steps, calls = failing_run(tmp_path, "ramp", quintic_too=False)
+    assert code == 0 and summary["status"] == "ok" and summary["mission_success"] and calls > 0
+    assert summary["planner_fallbacks"] == steps["planner_fallback"].sum() > 0
 
 
 @pytest.mark.sumo
@@ -561,7 +581,9 @@ def test_planner_failure_keeps_the_lane_and_is_counted(
         planner_always_failing: tuple[int, dict[str, Any], pd.DataFrame, int]) -> None:
     code, summary, steps, calls = planner_always_failing
     assert code == 0 and summary["status"] == "ok"
-    assert summary["planner_fallbacks"] == calls == steps["planner_fallback"].sum() > 0
+    # every attempt out of the ending lane asks the searching planner, then its stand-in: two failed calls
+    assert summary["planner_fallbacks"] == steps["planner_fallback"].sum() > 0
+    assert calls == 2 * summary["planner_fallbacks"]
     assert (steps["planner_state"] == "keep").all() and steps["route_d_m"].abs().max() < 1e-9
 
 

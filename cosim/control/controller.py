@@ -375,6 +375,7 @@ class EgoController:
         self._longitudinal_now = parameters.longitudinal  # the speed controller's parameters this step
         self._clock_rate = 1.0  # [-] rate of the plan's clock in the last step (_advance_clock)
         self._moves = (0.0, 0.0)  # [m] the lateral moves commanded in the last two steps, the latest first
+        self._fell_back = False
         self._ego_ceiling_m_s = math.inf  # [m/s] the fastest the ego will drive over a plan, this step
         self._acceleration_filter = AccelerationFilter(parameters.acceleration_filter_s)
         self._accelerations: dict[str, float] = {}
@@ -427,6 +428,7 @@ class EgoController:
             ego_lateral_shift_m=self._planned_shift(now, longitudinal.merge_horizon_s),
             ego_speed_m_s=vehicle.speed_m_s), longitudinal)
         replanned = fallback = False
+        self._fell_back = False  # set by _plan_to when the fitting planner stood in for a failed plan
         lane_ends = kernel.lane_ends(ego_id)
         lane_ending = vehicle.lane_index < len(lane_ends) and math.isfinite(lane_ends[vehicle.lane_index])
         # the fastest the ego will drive over a plan: its desired speed; in an ending lane at creep speed or
@@ -491,6 +493,7 @@ class EgoController:
                 self._respecting = near_junction
         kernel.track(ego_id, vehicle.distance_m + speed * dt, d_next, reference)
         self._moves = (d_next - (offset if math.isfinite(offset) else plan_d), self._moves[0])
+        fallback = fallback or self._fell_back
         if fallback:
             self.planner_fallbacks += 1
         row = self._row(vehicle, now, offset, plan_d, replanned, fallback)
@@ -814,7 +817,7 @@ class EgoController:
             if not math.isfinite(room_m) or self._fitting_planner is self.planner:
                 raise
             result = self._fitting_planner.plan(request)
-            self.planner_fallbacks += 1
+            self._fell_back = True  # counted with this step's fallbacks (command)
         self.plans_made += 1
         trajectory = result.trajectory
         if self.planner.searches and not result.report.feasible:
