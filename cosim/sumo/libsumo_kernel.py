@@ -128,6 +128,7 @@ class LibsumoKernel:
         self._ego_path_lanes: dict[tuple[str, str, float], frozenset[str]] = {}  # normal lanes of each path
         self._routes: dict[str, tuple[str, ...]] = {}  # vehicle id -> its route (edges), refreshed on a miss
         self._lane_links: dict[str, tuple[str, ...]] = {}  # lane id -> the lanes its links lead to
+        self._next_lanes: dict[str, tuple[str, tuple[str, ...]]] = {}  # vehicle id -> (its lane, lanes after)
         self._limits_ahead: dict[tuple[str, str], tuple[tuple[float, float], ...]] = {}  # speed_limits_ahead
         self._collisions: tuple[Collision, ...] = ()
         self._teleported: tuple[str, ...] = ()
@@ -495,7 +496,16 @@ class LibsumoKernel:
 
     def _next_normal_lanes(self, vehicle: VehicleState) -> tuple[str, ...]:
         """The normal lanes a vehicle drives into after its present lane: through its links onto the next
-        edge of its route (from a junction's internal lane, the normal lanes its internal lanes lead to)."""
+        edge of its route (from a junction's internal lane, the normal lanes its internal lanes lead to);
+        kept per vehicle while it stays in that lane."""
+        cached = self._next_lanes.get(vehicle.vehicle_id)
+        if cached is not None and cached[0] == vehicle.lane_id:
+            return cached[1]
+        found = self._find_next_normal_lanes(vehicle)
+        self._next_lanes[vehicle.vehicle_id] = (vehicle.lane_id, found)
+        return found
+
+    def _find_next_normal_lanes(self, vehicle: VehicleState) -> tuple[str, ...]:
         lanes, hops = [vehicle.lane_id], 0
         if not vehicle.edge_id.startswith(":"):
             route = self._routes.get(vehicle.vehicle_id)
@@ -669,8 +679,8 @@ class LibsumoKernel:
         """The lanes after the present one on the route (SUMO's next links, each with the chain of a
         junction's internal lanes before it) within ``horizon_m`` [m]: (distance [m] to where each begins,
         its limit [m/s]). Fixed per lane and route, so asked of SUMO once per lane (up to LIMITS_AHEAD_M)."""
-        vehicle = self._require().vehicle
-        lane_id = str(vehicle.getLaneID(ego_id))
+        values = self._values(ego_id)  # the step's subscription: no further call to SUMO
+        lane_id = str(values[self._tc.VAR_LANE_ID])
         ahead = self._limits_ahead.get((ego_id, lane_id))
         if ahead is None:
             found, distance = [], 0.0  # from the end of the present lane
@@ -680,7 +690,7 @@ class LibsumoKernel:
                 found.append((distance, self._lane_value(lane, "max_speed")))
                 distance += self._lane_value(lane, "length")
             ahead = self._limits_ahead[(ego_id, lane_id)] = tuple(found)
-        to_end = self._lane_value(lane_id, "length") - float(vehicle.getLanePosition(ego_id))
+        to_end = self._lane_value(lane_id, "length") - float(values[self._tc.VAR_LANEPOSITION])
         return tuple((to_end + start, limit) for start, limit in ahead if to_end + start <= horizon_m)
 
     def _lanes_after(self, ego_id: str, lane_id: str) -> list[str]:
