@@ -552,10 +552,11 @@ class EgoController:
         """The clock rate in [0, 1] whose coming move is ``move`` [m] (bisection: the move grows with the
         rate while the plan moves one way; the nearest end when out of reach)."""
         low, high = 0.0, 1.0
-        direction = math.copysign(1.0, self._plan_move(plan, now, dt, 1.0))
+        full = self._plan_move(plan, now, dt, 1.0)
+        direction = math.copysign(1.0, full)
         if direction * move <= 0.0:
             return 0.0
-        if direction * move >= direction * self._plan_move(plan, now, dt, 1.0):
+        if direction * move >= direction * full:
             return 1.0
         for _ in range(30):
             middle = 0.5 * (low + high)
@@ -731,7 +732,7 @@ class EgoController:
         closer than that clearance plus the stop's lateral distance; else None."""
         plan = self._plan
         assert plan is not None
-        move = plan.d_at(now + dt) - plan.d_at(now)
+        move = self._plan_move(plan, now, dt, 1.0)
         if abs(move) < 1e-9:
             return None
         lateral_speed = abs(self._moves[0]) / dt

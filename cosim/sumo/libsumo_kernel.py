@@ -124,8 +124,8 @@ class LibsumoKernel:
         self._context_radius: dict[str, float] = {}
         self._lane_frames: dict[str, tuple[PolylineFrame, float]] = {}
         self._edge_widths: dict[str, tuple[float, ...]] = {}
-        self._ego_paths: dict[tuple[str, str, float], PolylineFrame] = {}
-        self._ego_path_lanes: dict[tuple[str, str, float], frozenset[str]] = {}  # normal lanes of each path
+        # (lane, edge, ahead) -> the ego's path and the lanes it is made of (_ego_path_and_lanes)
+        self._ego_paths: dict[tuple[str, str, float], tuple[PolylineFrame, frozenset[str]]] = {}
         self._routes: dict[str, tuple[str, ...]] = {}  # vehicle id -> its route (edges), refreshed on a miss
         self._lane_links: dict[str, tuple[str, ...]] = {}  # lane id -> the lanes its links lead to
         self._next_lanes: dict[str, tuple[str, tuple[str, ...]]] = {}  # vehicle id -> (its lane, lanes after)
@@ -457,10 +457,14 @@ class LibsumoKernel:
 
     def _ego_path(self, ego: VehicleState, ahead_m: float) -> PolylineFrame:
         """The ego's lane followed by the lanes SUMO's route planning continues it with, >= ahead_m beyond."""
+        return self._ego_path_and_lanes(ego, ahead_m)[0]
+
+    def _ego_path_and_lanes(self, ego: VehicleState, ahead_m: float) -> tuple[PolylineFrame, frozenset[str]]:
+        """:meth:`_ego_path` and the ids of its lanes (the ego's and the normal lanes that continue it)."""
         key = (ego.lane_id, ego.edge_id, ahead_m)
-        path = self._ego_paths.get(key)
-        if path is not None:
-            return path
+        cached = self._ego_paths.get(key)
+        if cached is not None:
+            return cached
         points = [np.asarray(point, dtype=float) for point in self._api.lane.getShape(ego.lane_id)]
         best = self._api.vehicle.getBestLanes(ego.vehicle_id)
         continuation: Sequence[str] = ()
@@ -482,10 +486,8 @@ class LibsumoKernel:
                 continue
             points.extend(frame.points)
             covered += frame.length_m
-        path = PolylineFrame(points)
-        self._ego_paths[key] = path
-        self._ego_path_lanes[key] = frozenset((ego.lane_id, *continuation))
-        return path
+        cached = self._ego_paths[key] = (PolylineFrame(points), frozenset((ego.lane_id, *continuation)))
+        return cached
 
     def _successors(self, lane_id: str) -> tuple[str, ...]:
         links = self._lane_links.get(lane_id)
@@ -506,23 +508,27 @@ class LibsumoKernel:
         return found
 
     def _find_next_normal_lanes(self, vehicle: VehicleState) -> tuple[str, ...]:
-        lanes, hops = [vehicle.lane_id], 0
-        if not vehicle.edge_id.startswith(":"):
-            route = self._routes.get(vehicle.vehicle_id)
-            if route is None or vehicle.edge_id not in route:
-                route = self._routes[vehicle.vehicle_id] = tuple(self._api.vehicle.getRoute(vehicle.vehicle_id))
-            if vehicle.edge_id not in route or route.index(vehicle.edge_id) + 1 >= len(route):
-                return ()
-            next_edge = route[route.index(vehicle.edge_id) + 1]
-            found = []
-            for via in self._successors(vehicle.lane_id):
-                for lane in (via, *self._successors(via)) if via.startswith(":") else (via,):
-                    if lane.rsplit("_", 1)[0] == next_edge:
-                        found.append(lane)
-            return tuple(found)
-        while lanes and all(lane.startswith(":") for lane in lanes) and hops < 3:
-            lanes, hops = [nxt for lane in lanes for nxt in self._successors(lane)], hops + 1
-        return tuple(lane for lane in lanes if not lane.startswith(":"))
+        if vehicle.edge_id.startswith(":"):
+            last = self._internal_chain(vehicle.lane_id)[-1]
+            return () if last.startswith(":") else (last,)
+        route = self._routes.get(vehicle.vehicle_id)
+        if route is None or vehicle.edge_id not in route:
+            route = self._routes[vehicle.vehicle_id] = tuple(self._api.vehicle.getRoute(vehicle.vehicle_id))
+        at = route.index(vehicle.edge_id) if vehicle.edge_id in route else len(route)
+        if at + 1 >= len(route):
+            return ()
+        # a normal lane's links lead to normal lanes (the junction's internal lane is the link's "via")
+        return tuple(lane for lane in self._successors(vehicle.lane_id) if lane.rsplit("_", 1)[0] == route[at + 1])
+
+    def _internal_chain(self, lane: str) -> list[str]:
+        """``lane`` and, while it is a junction's internal lane, the lanes each leads to (an internal lane
+        has one link), up to and including the first normal lane (8 internal lanes at most)."""
+        chain: list[str] = []
+        while lane.startswith(":") and len(chain) < 8:
+            chain.append(lane)
+            following = self._successors(lane)
+            lane = following[0] if following else ""
+        return chain + ([lane] if lane else [])
 
     def _neighbour_values(self, ego_id: str, radius_m: float) -> Mapping[str, Mapping[int, Any]]:
         vehicle = self._api.vehicle
@@ -562,8 +568,7 @@ class LibsumoKernel:
         others = [o for o in others if math.hypot(o.x_m - ego.x_m, o.y_m - ego.y_m) <= radius_m]
         if not others:
             return ()
-        path = self._ego_path(ego, radius_m + CONTEXT_MARGIN_M)
-        path_lanes = self._ego_path_lanes[(ego.lane_id, ego.edge_id, radius_m + CONTEXT_MARGIN_M)]
+        path, path_lanes = self._ego_path_and_lanes(ego, radius_m + CONTEXT_MARGIN_M)
         ego_s, _, _ = path.project_many([ego.x_m], [ego.y_m])
         s, _, tangent = path.project_many([o.x_m for o in others], [o.y_m for o in others])
         # lateral offsets between front-bumper centres: SUMO's lateral positions, the frame of the ego's own
@@ -696,20 +701,12 @@ class LibsumoKernel:
     def _lanes_after(self, ego_id: str, lane_id: str) -> list[str]:
         """The lanes (internal and normal) the vehicle drives over after ``lane_id``, in order: from a
         normal lane through each of its next links; from an internal lane to the next normal lane."""
-        def internal_chain(lane: str) -> list[str]:
-            chain = []
-            while lane.startswith(":") and len(chain) < 8:
-                chain.append(lane)
-                following = self._successors(lane)
-                lane = following[0] if following else ""
-            return chain + ([lane] if lane else [])
-
         if lane_id.startswith(":"):
             following = self._successors(lane_id)
-            return internal_chain(following[0]) if following else []
+            return self._internal_chain(following[0]) if following else []
         lanes: list[str] = []
         for link in self._api.vehicle.getNextLinks(ego_id):  # (lane, prio, open, foe, via, state, dir, length)
-            lanes.extend(internal_chain(str(link[4]))[:-1] if link[4] else [])
+            lanes.extend(self._internal_chain(str(link[4]))[:-1] if link[4] else [])
             lanes.append(str(link[0]))
         return lanes
 
