@@ -161,10 +161,9 @@ def summarise(ego_steps: pd.DataFrame, neighbour_steps: pd.DataFrame, *, step_le
         pairs["centre_distance_m"],
         decel_m_s2=parameters.emergency_decel_m_s2, radius_m=parameters.emergency_radius_m)
     ego_width = float(ego["width_m"].iloc[0]) if len(ego) else 0.0
-    rel_s = neighbour_steps["rel_s_m"].to_numpy(dtype=float)
     summary["hdv_brakes_caused"] = brakes_caused_episodes(
-        vehicle_id, neighbour_step, neighbour_steps["accel_m_s2"].to_numpy(dtype=float), rel_s,
-        neighbour_steps["rel_d_m"].to_numpy(dtype=float), neighbour_steps["width_m"].to_numpy(dtype=float),
+        vehicle_id, neighbour_step, neighbour_steps["accel_m_s2"].to_numpy(dtype=float),
+        neighbour_steps["rel_s_m"].to_numpy(dtype=float), neighbour_steps["rel_d_m"].to_numpy(dtype=float), neighbour_steps["width_m"].to_numpy(dtype=float),
         ego_width, decel_m_s2=parameters.emergency_decel_m_s2,
         demand_m_s2=_demand_of_the_ego(ego, rows, neighbour_steps, step_length_s),
         min_demand_m_s2=parameters.caused_demand_m_s2)
