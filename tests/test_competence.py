@@ -3,8 +3,11 @@ selection, and decision thresholds that alone decide a start time.
 
 Oracles: closed-form kinematics (constant speeds), the IDM formula, the rest-to-rest quintic
 d(t) = D (10u^3 - 15u^4 + 6u^5) (its lateral overlap with a car in the next lane starts at u = 0.4569 for a
-3.2 m shift and 1.8 m wide bodies), body overlap of axis-aligned rectangles. The fake kernel moves every
-vehicle at its commanded speed; the tests script the others step by step.
+3.2 m shift and 1.8 m wide bodies, upright), body overlap of axis-aligned rectangles. Where a threshold
+decides, the plan's gaps and TTCs are those of the turned outlines (the controller's check,
+cosim.control.outline_check, is the measures' cosim.measures.following, tested against SUMO's FCD
+outlines in tests/test_outline_fcd.py), evaluated here on the quintic in closed form. The fake kernel
+moves every vehicle at its commanded speed; the tests script the others step by step.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from cosim.control import ControllerParameters, EgoController, LaneMission, Long
 from cosim.control.controller import CREEP_SPEED_M_S, LANE_END_CHANGE_MARGIN_M
 from cosim.control.gaps import FollowerModel, GapParameters, choose_gap, follower_braking
 from cosim.control.longitudinal import cah_acceleration, idm_acceleration, leaders, next_speed
+from cosim.measures.following import car_following
 from cosim.planning import ObstacleState
 from cosim.sumo.fake_kernel import FakeKernel, FakeRoad
 from cosim.sumo.kernel import NeighbourState, RunOptions
@@ -464,9 +468,9 @@ def test_change_waits_until_the_new_followers_braking_is_within_the_limit() -> N
 def test_min_gap_alone_decides_when_a_car_pulling_away_just_ahead_is_cut_behind() -> None:
     """Speed alignment off. L in lane 1 drives 0.5 m/s faster than the ego, its rear 0.2 m behind the
     ego's front: the TTC to it is infinite (it pulls away), so only ``min_gap_m`` = 3 m decides: the change
-    starts once the bumper gap at the first sampled moment of lateral overlap (plan time t_o, the first
-    0.1 s sample with u >= 0.4569) is >= 3 m: gap(start) + 0.5 t_o >= 3. With min_gap_m = 0 it would
-    start at once."""
+    starts once no sampled moment of the plan has the outlines overlapping laterally at a gap below 3 m
+    (upright boxes: the gap at the first sample with u >= 0.4569, gap(start) + 0.5 t_o >= 3). With
+    min_gap_m = 0 it would start at once."""
     kernel = road()
     add(kernel, "ego", 0, 100.0, 20.0)
     add(kernel, "L", 1, 100.0 - 0.2 + LENGTH_M, 20.5)
@@ -480,9 +484,35 @@ def test_min_gap_alone_decides_when_a_car_pulling_away_just_ahead_is_cut_behind(
         gaps.append(k.ego_state("L").lane_pos_m - LENGTH_M - k.ego_state("ego").lane_pos_m)
 
     assert not drive(controller, kernel, 12.0, script)
-    t_overlap = math.ceil(OVERLAP_U * DURATION_S / DT_S - 1e-9) * DT_S
-    expected = next(i for i, gap in enumerate(gaps) if gap + 0.5 * t_overlap >= 3.0 - 1e-9)
+
+    def tight(gap: float) -> bool:
+        following = plan_against_leader(gap, 20.0, 20.5, 0.0, DURATION_S + 1.0)
+        return bool(np.any(following["lateral_overlap"] & (following["gap_m"] < 3.0 - 1e-9)))
+    expected = next(i for i, gap in enumerate(gaps) if not tight(gap))
     assert start_index(controller) == expected and expected > 5
+    # the upright boxes' oracle starts within a step of it (the turned body reaches over a little earlier)
+    t_overlap = math.ceil(OVERLAP_U * DURATION_S / DT_S - 1e-9) * DT_S
+    upright = next(i for i, gap in enumerate(gaps) if gap + 0.5 * t_overlap >= 3.0 - 1e-9)
+    assert 0 <= expected - upright <= 1
+
+
+def plan_against_leader(gap_m: float, ego_speed_m_s: float, leader_speed_m_s: float, leader_accel_m_s2: float,
+                        t_to_s: float) -> dict[str, np.ndarray]:
+    """The turned outlines' car following (``car_following``) at the 0.1 s samples t in [0, t_to] of a
+    quintic change of LANE_WIDTH_M over DURATION_S at a constant ``ego_speed_m_s``, against a leader in the
+    target lane whose rear is ``gap_m`` ahead of the ego's front at t = 0, at constant acceleration."""
+    t = np.arange(0.0, t_to_s + 1e-9, DT_S)
+    u = np.minimum(t / DURATION_S, 1.0)
+    d = LANE_WIDTH_M * (10 * u ** 3 - 15 * u ** 4 + 6 * u ** 5)
+    vd = LANE_WIDTH_M * (30 * u ** 2 - 60 * u ** 3 + 30 * u ** 4) / DURATION_S
+    ones = np.ones_like(t)
+    leader_speed = leader_speed_m_s + leader_accel_m_s2 * t
+    ego = {"x_m": ego_speed_m_s * t, "y_m": d, "heading_rad": np.arctan2(vd, ego_speed_m_s), "speed_m_s": ego_speed_m_s * ones,
+           "length_m": LENGTH_M * ones, "width_m": 1.8 * ones}
+    leader = {"x_m": gap_m + LENGTH_M + leader_speed_m_s * t + 0.5 * leader_accel_m_s2 * t * t,
+              "y_m": LANE_WIDTH_M * ones, "heading_rad": 0.0 * ones, "speed_m_s": leader_speed,
+              "length_m": LENGTH_M * ones, "width_m": 1.8 * ones}
+    return car_following(ego, leader)
 
 
 def closing_min_ttc(gap_m: float, closing_m_s: float, easing_m_s2: float, t_from_s: float, t_to_s: float) -> float:
@@ -504,8 +534,9 @@ def test_accept_margin_alone_decides_the_start_behind_an_accelerating_leader(mar
     """Speed alignment off. L in lane 1, its rear 12 m ahead of the ego's front, drives 6 m/s slower than
     the ego (20 m/s) and accelerates at 2 m/s2 up to 26 m/s (the closing speed falls, so the predicted TTC
     rises; the gap bottoms out at 3 m). The change starts at the first step whose predicted minimum TTC
-    over the overlapping part of the plan (t_o to T + 1 s) is >= T_safe + accept_margin_s, computed here
-    in closed form from the logged gap and closing speed."""
+    over the plan (to T + 1 s) is >= T_safe + accept_margin_s, the TTC of the turned outlines computed
+    here from the logged gap and closing speed (with upright boxes over the overlapping part t_o to
+    T + 1 s, in closed form, the change would start earlier: 0.3 s with either margin)."""
     easing = 2.0  # [m/s2]
     kernel = road()
     add(kernel, "ego", 0, 200.0, 20.0)
@@ -526,9 +557,12 @@ def test_accept_margin_alone_decides_the_start_behind_an_accelerating_leader(mar
     threshold = ControllerParameters().planner.t_safe_s + margin_s
     # the filter's time constant is one step, so L is predicted with its last step's acceleration: exactly
     # +2 m/s2 from the second step on (fake kernel accelerations are exact)
-    expected = next(i for i, (gap, closing) in enumerate(samples) if i >= 1 and
-                    closing_min_ttc(gap, closing, easing, t_overlap, DURATION_S + 1.0) >= threshold - 1e-9)
+    expected = next(i for i, (gap, closing) in enumerate(samples) if i >= 1 and float(np.min(
+        plan_against_leader(gap, 20.0, 20.0 - closing, easing, DURATION_S + 1.0)["ttc_s"])) >= threshold - 1e-9)
     assert start_index(controller) == expected and expected > 3
+    upright = next(i for i, (gap, closing) in enumerate(samples) if i >= 1 and
+                   closing_min_ttc(gap, closing, easing, t_overlap, DURATION_S + 1.0) >= threshold - 1e-9)
+    assert expected >= upright   # the ego's outline, heading into L's lane, is in conflict for longer
 
 
 # --- the planner in the loop ---------------------------------------------------------------------------------

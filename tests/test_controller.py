@@ -208,7 +208,9 @@ def test_the_ttc_check_predicts_the_ego_slowing_behind_a_stopped_car_it_follows(
     stopped car 48 m ahead in its own lane. The check now drives the ego with its speed controller (IDM,
     braking at most ``stop_decel_m_s2`` = 3 m/s2) and counts a leader it follows only where the bodies would
     touch. Oracles: 7 m/s stops within 7^2 / (2 x 3) = 8.2 m < 48 m, so no touch (the constant-acceleration
-    check closes in at 1.8 m/s2 until the ego has left the lane: TTC 0.75 s); 15 m/s with the car 8 m ahead cannot stop (37.5 m): TTC 0."""
+    check closes in at 1.8 m/s2 while the ego's outline still heads into the car: a finite TTC, 0.75 s with
+    upright boxes, 3.6 s with the turned outline, whose heading takes it past the car); 15 m/s with the car
+    8 m ahead cannot stop (37.5 m): TTC 0."""
     from cosim.control.controller import check_times, ego_follow_motion, predicted_min_ttc
     from cosim.planning import ObstacleState, make_planner
     from cosim.planning.base import EgoState, PlanRequest
@@ -227,5 +229,5 @@ def test_the_ttc_check_predicts_the_ego_slowing_behind_a_stopped_car_it_follows(
                                      ego_motion=motion, followed=frozenset({"stopped"}))
         constant = predicted_min_ttc(trajectory, (stopped,), ego, start_s=0.0, end_s=7.0, step_s=0.1,
                                      ego_accel_m_s2=1.8, ego_max_speed_m_s=25.0)
-        assert constant < 1.0    # the constant-acceleration check: far below any T_safe (an abort)
+        assert (constant == 0.0) if touches else (0.0 < constant < 5.0)  # constant acceleration: a conflict
         assert followed == (0.0 if touches else math.inf)

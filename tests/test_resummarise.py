@@ -95,3 +95,10 @@ def test_run_keys_cover_the_simulation_code_and_not_the_measure_code(monkeypatch
     assert keys_without("planning/") != keys   # the planners' code is in every key
     assert keys_without("control/") != keys    # and the controller's
     assert keys_without("measures/") == keys   # the measures' code is not: changing it keeps the runs
+    sweep_module.code_fingerprint.cache_clear()
+    monkeypatch.setattr(sweep_module, "SHARED_WITH_CONTROL", ())
+    try:   # ... except the outline geometry the controller's TTC check shares with the measures
+        assert load_experiment(experiment).keys != keys
+    finally:
+        monkeypatch.undo()
+        sweep_module.code_fingerprint.cache_clear()

@@ -48,8 +48,8 @@ from cosim.control.styles import AdaptiveParameters, Style, StyleRuntime, candid
 from cosim.errors import InputError, PlanningError
 from cosim.planning import EgoState, ObstacleState, PlannerParameters, PlanRequest, lane_change, make_planner
 from cosim.planning.base import Planner
-from cosim.planning.obstacles import predict
-from cosim.planning.safety import bumper_gap, car_following_ttc, lateral_overlap
+from cosim.planning.obstacles import predict, predict_many
+from cosim.control.outline_check import outline_following
 from cosim.planning.trajectory import Trajectory
 from cosim.schema import EGO_STEP_COLUMNS, EGO_STYLE_COLUMNS
 from cosim.sumo.constants import EGO_MAX_SPEED_LAT_M_S
@@ -290,7 +290,8 @@ def predicted_min_ttc(trajectory: Trajectory, obstacles: tuple[ObstacleState, ..
                       ego_max_speed_m_s: float = 70.0,
                       ego_motion: tuple[np.ndarray, np.ndarray] | None = None,
                       followed: frozenset[str] = frozenset()) -> float:
-    """Minimum car-following TTC [s] (``cosim.planning.safety``) of the plan from plan time ``start_s`` to
+    """Minimum car-following TTC [s] between turned outlines (:mod:`cosim.control.outline_check`, the
+    measures' definition) of the plan from plan time ``start_s`` to
     ``end_s`` [s] against every obstacle; the ego moves from ``s = 0`` at ``start_s`` with its speed and
     constant acceleration ``ego_accel_m_s2`` [m/s2] (clipped at standstill and at ``ego_max_speed_m_s``
     [m/s], the fastest the speed controller will drive it) along the
@@ -312,25 +313,22 @@ def predicted_min_ttc(trajectory: Trajectory, obstacles: tuple[ObstacleState, ..
         ego_motion = (np.asarray(constant.s, dtype=float), np.asarray(constant.vs, dtype=float))
     ego_s, ego_vs = ego_motion
     ego_d = np.asarray(trajectory.d(times), dtype=float) + d_shift_m
-    smallest = math.inf
-    for obstacle in obstacles:
-        motion = predict(obstacle, times - start_s)
-        if obstacle.name in followed:
-            # a leader the speed controller follows: a conflict only where the bodies would touch although
-            # the ego brakes as the prediction allows (its TTC is the car following's, not the manoeuvre's)
-            touching = lateral_overlap(ego_d, motion.d, ego.width, obstacle.width) & (
-                bumper_gap(ego_s, motion.s, ego.length, obstacle.length) <= 0.0)
-            smallest = 0.0 if touching.any() else smallest
-            continue
-        ttc = car_following_ttc(ego_s, ego_d, ego_vs, motion.s, motion.d, motion.vs,
-                                ego_length=ego.length, ego_width=ego.width,
-                                obs_length=obstacle.length, obs_width=obstacle.width)
-        if min_gap_m > 0.0 and not lateral_overlap(ego_d[:1], motion.d[:1], ego.width, obstacle.width)[0]:
-            tight = lateral_overlap(ego_d, motion.d, ego.width, obstacle.width) & (
-                bumper_gap(ego_s, motion.s, ego.length, obstacle.length) < min_gap_m)
-            ttc = np.where(tight, 0.0, ttc)
-        smallest = min(smallest, float(np.min(ttc)))
-    return smallest
+    ego_vd = np.asarray(trajectory.d(times, 1), dtype=float)
+    obstacle_s, obstacle_d, obstacle_vs, obstacle_vd = predict_many(obstacles, times - start_s)   # (m, n)
+    lengths = np.array([[o.length] for o in obstacles])
+    widths = np.array([[o.width] for o in obstacles])
+    following = outline_following(ego_s[None], ego_d[None], ego_vs[None], ego_vd[None], ego.length, ego.width,
+                                  obstacle_s, obstacle_d, obstacle_vs, obstacle_vd, lengths, widths)
+    ttc = following.ttc_s
+    if min_gap_m > 0.0:   # a vehicle not overlapping at the start: a later overlap closer than min_gap_m
+        tight = ~following.overlap[:, :1] & following.overlap & (following.gap_m < min_gap_m)
+        ttc = np.where(tight, 0.0, ttc)
+    # a leader the speed controller follows: a conflict only where the bodies would touch although the ego
+    # brakes as the prediction allows (its TTC is the car following's, not the manoeuvre's)
+    is_followed = np.array([o.name in followed for o in obstacles])[:, None]
+    touching = following.overlap & (following.gap_m <= 0.0)
+    ttc = np.where(is_followed, np.where(touching, 0.0, np.inf), ttc)
+    return float(np.min(ttc))
 
 
 def loop_planner_parameters(parameters: ControllerParameters) -> PlannerParameters:

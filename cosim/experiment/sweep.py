@@ -212,12 +212,21 @@ def _version(package: str) -> str:
 NOT_SIMULATION_CODE = ("measures/", "experiment/run_summary.py", "experiment/sweep.py", "experiment/executors.py",
                        "experiment/progress.py", "experiment/animate.py", "experiment/authoring.py",
                        "experiment/sweep_options.py", "experiment/store.py", "cli.py")
+# ... except the outline geometry the controller's TTC check shares with the measures (control/outline_check.py)
+SHARED_WITH_CONTROL = ("measures/following.py", "measures/geometry.py")
+
+
+def is_simulation_code(name: str) -> bool:
+    """Whether a file (its path below ``cosim/``) decides what a run simulates (module comment above)."""
+    return name in SHARED_WITH_CONTROL or not name.startswith(NOT_SIMULATION_CODE)
+
+
 @functools.lru_cache(maxsize=1)
 def code_fingerprint() -> str:
     """A hash of the code and data that determine what a run simulates: the ``cosim`` package's Python
     files except :data:`NOT_SIMULATION_CODE`, and the vehicle types. The package version alone does not
     change while the code is developed, and a resumed sweep must never mix runs of two controllers."""
-    return code_digest(lambda name: not name.startswith(NOT_SIMULATION_CODE), extra=(VTYPES_FILE,))
+    return code_digest(is_simulation_code, extra=(VTYPES_FILE,))
 
 
 def run_key(spec: RunSpec, inputs: ScenarioInputs) -> str:
