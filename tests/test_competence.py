@@ -317,14 +317,16 @@ def test_right_of_way_is_respected_by_default_near_the_end_of_the_lane() -> None
 # --- 6: desired speed from the road, acceleration like SUMO's ego ----------------------------------------------
 
 def test_desired_speed_is_the_limit_times_the_factor_and_the_ego_accelerates_like_sumos() -> None:
-    """Free road with a 30 m/s limit: the ego accelerates at a_max (1 - (v / v0)^4) with a_max = 3 m/s2
-    (SUMO's ego vType) and v0 = 0.9 x 30 = 27 m/s, and settles at 27 m/s."""
+    """Free road with a 30 m/s limit: the ego accelerates at a_max (1 - (v / v0)^8) with a_max = 3 m/s2
+    (SUMO's ego vType) and v0 = 0.9 x 30 = 27 m/s, and settles at 27 m/s. The exponent 8 (IDM's usual 4
+    approaches v0 more slowly) is nearer SUMO's Krauss driver, which accelerates at a_max up to v0."""
+    assert LongitudinalParameters().exponent == 8.0
     kernel = road(limit_m_s=30.0)
     add(kernel, "ego", 0, 50.0, 10.0)
     kernel.step()
     controller = EgoController(kernel, "quintic", ControllerParameters(), LaneMission("ego", 0))
     controller.step()
-    assert kernel.ego_state("ego").speed_m_s == pytest.approx(10.0 + DT_S * 3.0 * (1 - (10.0 / 27.0) ** 4), abs=1e-12)
+    assert kernel.ego_state("ego").speed_m_s == pytest.approx(10.0 + DT_S * 3.0 * (1 - (10.0 / 27.0) ** 8), abs=1e-12)
     drive(controller, kernel, 40.0)
     assert kernel.ego_state("ego").speed_m_s == pytest.approx(27.0, abs=0.05)
 
@@ -359,9 +361,9 @@ def test_the_ego_slows_for_a_lower_limit_ahead_at_the_stop_deceleration() -> Non
 def test_idm_with_a_closing_leader_matches_the_formula() -> None:
     """v = 20 m/s, leader 30 m ahead at 15 m/s: s* = s0 + v T + v dv / (2 sqrt(a b)) = 2 + 30 + 100 / (2
     sqrt(6)) = 52.41 m; IDM a = 3 [1 - (20/27)^4 - (52.41/30)^2] = -7.04 m/s2 (the interaction term alone
-    turns a free-road +2.1 m/s2 into hard braking); the IIDM at z = s*/s = 1.747 >= 1:
-    a = 3 (1 - z^2) = -6.16 m/s2 (both without the ACC blend, coolness 0)."""
-    parameters = LongitudinalParameters(desired_speed_m_s=27.0, improved=False, coolness=0.0)
+    turns a free-road +2.1 m/s2 into hard braking; IDM's exponent 4 here); the IIDM at z = s*/s = 1.747 >= 1:
+    a = 3 (1 - z^2) = -6.16 m/s2, whatever the exponent (both without the ACC blend, coolness 0)."""
+    parameters = LongitudinalParameters(desired_speed_m_s=27.0, improved=False, coolness=0.0, exponent=4.0)
     desired_gap = 2.0 + 20.0 * 1.5 + 20.0 * 5.0 / (2.0 * math.sqrt(3.0 * 2.0))
     expected = 3.0 * (1.0 - (20.0 / 27.0) ** 4 - (desired_gap / 30.0) ** 2)
     assert idm_acceleration(20.0, [(30.0, 15.0)], parameters) == pytest.approx(expected, abs=1e-12)

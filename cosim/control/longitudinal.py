@@ -44,7 +44,7 @@ class LongitudinalParameters:
     max_accel_m_s2: float = 3.0          # [m/s2] a_max (SUMO's ego vType accel)
     comfortable_decel_m_s2: float = 2.0  # [m/s2] b
     max_decel_m_s2: float = 9.0          # [m/s2] emergency braking limit (SUMO's passenger-car default)
-    exponent: float = 4.0                # [-] delta
+    exponent: float = 8.0                # [-] delta (IDM: 4; 8 accelerates nearer a_max up to v0, as SUMO's Krauss)
     lateral_margin_m: float = 0.0        # [m] extra lateral extent when deciding who is a leader
     stop_decel_m_s2: float = 3.0         # [m/s2] deceleration at which braking for a lane end begins
     lane_end_margin_m: float = 10.0      # [m] the ego stops this far before a lane end, leaving room to creep
