@@ -250,3 +250,37 @@ def test_ttc_threshold_changes_the_plan_where_a_car_closes_in() -> None:
         for second in configs[i + 1:]:
             a, b = rows[first]["trajectory"], rows[second]["trajectory"]
             assert np.max(np.abs(a.d(t) - b.d(t))) + np.max(np.abs(a.s(t) - b.s(t))) > 1e-4, (first, second)
+
+
+def test_scenario_2_no_sample_below_t_safe_means_not_overtaking(capsys) -> None:
+    """Scenario 2 (Table 4, 4.5 m bodies): bumper gap 25.5 m, closing 8 m/s, T_safe 3 s. At the paper's
+    constant speed the TTC (25.5 - 8 t) / 8 is below 3 s from t = 0.1875 s, while the ego, starting at rest
+    laterally with |j| <= 6 m/s3, has moved at most j t^3 / 6 = 0.008 m by t = 0.2 s (still overlapping):
+    no lateral plan at constant speed avoids samples below T_safe. A -4 m/s speed change keeps the TTC
+    >= 3 s (on a 1 ms grid too), but the manoeuvre's fixed phases (3 s out, 3 s beside, 3 s back) then
+    bring the ego back into the lane behind the HDV: it has not overtaken. The planner at lambda2 = 5
+    keeps its speed, has samples below T_safe and ends 42 m ahead of the HDV, at a lower cost."""
+    assert (25.5 - 8.0 * 0.2) / 8.0 < 3.0 and 6.0 * 0.2 ** 3 / 6.0 < 0.01
+    case = overtaking_case()
+    constant = make_planner("ttc-double-quintic", case.parameters.replace(speed_changes_m_s=(0.0,))).plan(case.request)
+    braking = make_planner("ttc-double-quintic", case.parameters.replace(speed_changes_m_s=(-4.0,))).plan(case.request)
+    chosen = make_planner("ttc-double-quintic", case.parameters).plan(case.request)
+
+    def samples_below(result) -> int:
+        _, traces = body_traces(result, case.request, dt=case.parameters.sample_dt_s)
+        return int(np.sum(np.min([ttc for _, ttc, _ in traces.values()], axis=0) < 3.0 - 1e-9))
+
+    def ahead_at_end_m(result) -> float:   # [m] ego centre minus the HDV's at the plan's end
+        end = result.trajectory.end_time
+        return float(result.trajectory.s(end) - predict(case.request.obstacles[0], np.array([end])).s[0])
+
+    fine = float(np.min(body_traces(braking, case.request, dt=0.001)[1]["HDV1"][1]))
+    with capsys.disabled():
+        print(f"\nScenario 2: constant speed {samples_below(constant)} samples below T_safe; -4 m/s "
+              f"{samples_below(braking)} (1 ms grid min TTC {fine:.3f} s), ends {ahead_at_end_m(braking):.1f} m ahead, "
+              f"cost {braking.report.cost:.2f}; chosen {samples_below(chosen)}, ends {ahead_at_end_m(chosen):.1f} m "
+              f"ahead, cost {chosen.report.cost:.2f}")
+    assert samples_below(constant) > 0
+    assert braking.report.feasible and samples_below(braking) == 0 and fine >= 3.0
+    assert ahead_at_end_m(braking) < 0.0 < ahead_at_end_m(chosen)
+    assert samples_below(chosen) > 0 and chosen.report.cost < braking.report.cost
