@@ -51,6 +51,26 @@ def test_the_replay_configuration_runs_the_same_hdv_demand(ablation_run: Path) -
     assert any(name.startswith("replay.") for name in set(after) - set(before))
 
 
+def test_a_run_into_a_relative_folder_replays_from_any_folder(tmp_path: Path,
+                                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    """``cosim run ramp -o out``: SUMO reads a configuration's relative paths from the configuration's own
+    folder, so the recorded command line and ``run.sumocfg`` name the run's files by absolute paths."""
+    monkeypatch.chdir(tmp_path)
+    run(RunSpec("ramp", planner="sumo", density_veh_h_lane=600.0, seed=2, duration_s=65.0), "out")
+    command = read_resolved(tmp_path / "out")["sumo_command"]
+    for flag in ("-n", "-r", "-a"):
+        files = command[command.index(flag) + 1].split(",")
+        assert all(Path(name).is_absolute() and Path(name).is_file() for name in files), (flag, files)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    done = subprocess.run([str(find_sumo_binary("sumo")), "-c", str(tmp_path / "out" / "sumo" / "run.sumocfg"),
+                           "--duration-log.statistics", "true"], capture_output=True, text=True, timeout=300,
+                          cwd=elsewhere)
+    assert done.returncode == 0, done.stderr[-2000:]
+    inserted = int(re.search(r"Inserted:\s*(\d+)", done.stdout).group(1))
+    assert inserted == json.loads((tmp_path / "out" / "summary.json").read_text())["inserted"] > 0
+
+
 def test_reading_a_folder_without_a_record_is_one_clear_error(tmp_path: Path) -> None:
     from cosim.errors import InputError
     with pytest.raises(InputError, match="resolved.json"):

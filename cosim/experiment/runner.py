@@ -368,7 +368,9 @@ def run(spec: RunSpec, out_dir: str | Path, *, key: str | None = None, progress:
     """
     folder = Path(out_dir)
     scenario = load_scenario(spec.scenario)
-    state = _Run(spec, scenario, folder, spec_key(spec) if key is None else key, progress=progress)
+    # absolute, so that the SUMO command line and sumo/run.sumocfg name files that exist from any folder (SUMO
+    # reads a configuration's relative paths from the configuration's own folder)
+    state = _Run(spec, scenario, folder.absolute(), spec_key(spec) if key is None else key, progress=progress)
     folder.mkdir(parents=True, exist_ok=True)
     write_json(folder / RESOLVED_FILE, state.resolved())
     kernel = LibsumoKernel(backend="traci" if spec.gui else spec.backend, gui=spec.gui)  # type: ignore[arg-type]
