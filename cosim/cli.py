@@ -137,9 +137,7 @@ def command_run(args: argparse.Namespace) -> int:
             replace(scenario.settings.controller, style=args.style)
         except InputError as error:  # an unknown style (the scenario may define its own)
             raise InputError(error.message, field="--style") from None
-    if not args.json:
-        print(f"running {args.scenario} with {args.planner} (seed {args.seed}) into {out}/ ...", file=sys.stderr)
-    result = run(spec, out, progress=True)
+    result = run(spec, out, progress=True)  # says what runs where once the input is checked
     summary = result.summary
     if args.json:
         print(json_text(summary), end="")

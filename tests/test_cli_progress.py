@@ -63,6 +63,16 @@ def test_cosim_run_prints_progress_on_stderr_and_only_json_on_stdout(cli_run) ->
     assert len(simulated) >= 5 and simulated == sorted(simulated) and simulated[-1] == 75.0, done.stderr
     assert progress[-1].group(2) == "100"
     assert not any(RUN_LINE.match(line) for line in done.stdout.splitlines())
+    assert done.stderr.splitlines()[0] == f"running ramp with ttc-double-quintic (seed 2) into {cli_run[1]}/ ..."
+
+
+def test_a_duration_within_the_warm_up_is_one_error_line_before_anything_runs(tmp_path: Path) -> None:
+    """The input check of a run comes before its first progress line: stderr is the error alone."""
+    done = cosim("run", "ramp", "--duration", "30", "-o", str(tmp_path / "run"))
+    assert done.returncode == 2
+    assert done.stderr.splitlines() == [
+        "cosim: error: duration: expected a duration above the scenario's warm-up of 60.0 s, got 30.0"]
+    assert not (tmp_path / "run").exists()
 
 
 @pytest.mark.sumo

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import shutil
+import sys
 import time
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -359,7 +360,8 @@ def run(spec: RunSpec, out_dir: str | Path, *, key: str | None = None, progress:
     ``summary.json`` into ``out_dir`` (SUMO's inputs and outputs in ``out_dir/sumo``). ``key`` (the sweep's,
     or by default :func:`spec_key`) is written into ``resolved.json`` and, with the scenario, planner,
     config, density and seed, into every row of the per-step tables (``cosim.schema.RUN_ID_COLUMNS``).
-    ``progress``: a line on stderr every tenth of the simulated time (at least every 5 simulated seconds).
+    ``progress``: on stderr, what runs where once the input is checked, then a line every tenth of the
+    simulated time (at least every 5 simulated seconds).
 
     Bad input (unknown scenario, missing files, routes over edges that do not exist, a negative density)
     raises InputError before SUMO starts. A failure during the run (SUMO error, ego not inserted, planner
@@ -371,6 +373,9 @@ def run(spec: RunSpec, out_dir: str | Path, *, key: str | None = None, progress:
     # absolute, so that the SUMO command line and sumo/run.sumocfg name files that exist from any folder (SUMO
     # reads a configuration's relative paths from the configuration's own folder)
     state = _Run(spec, scenario, folder.absolute(), spec_key(spec) if key is None else key, progress=progress)
+    if progress:  # after every check of the input: bad input stays a one-line error
+        print(f"running {spec.scenario} with {spec.planner} (seed {spec.seed}) into {folder}/ ...", file=sys.stderr,
+              flush=True)
     folder.mkdir(parents=True, exist_ok=True)
     write_json(folder / RESOLVED_FILE, state.resolved())
     kernel = LibsumoKernel(backend="traci" if spec.gui else spec.backend, gui=spec.gui)  # type: ignore[arg-type]
