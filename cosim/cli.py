@@ -278,7 +278,8 @@ def command_report(args: argparse.Namespace) -> int:
 def build_parser() -> ArgumentParser:
     parser = ArgumentParser(prog="cosim", description="SUMO co-simulation traffic study tool")
     parser.add_argument("--debug", action="store_true", help="show tracebacks of errors (allowed anywhere)")
-    parser.add_argument("--version", action="version", version=version_line())
+    parser.add_argument("--version", action="store_true",  # handled in main, before parsing (allowed anywhere)
+                        help="print cosim's version and the SUMO it drives (allowed anywhere)")
     sub = parser.add_subparsers(dest="command", parser_class=ArgumentParser, metavar="COMMAND")
     sub.required = True
 
@@ -397,6 +398,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     argv = [a for a in argv if a != "--debug"]  # --debug works before or after the subcommand
+    if "--version" in argv:  # so does --version (its SUMO version is looked up only here: --help stays fast)
+        print(version_line())
+        return 0
     try:
         args = build_parser().parse_args(argv)
         handler: Callable[[argparse.Namespace], int] = args.handler

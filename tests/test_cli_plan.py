@@ -87,6 +87,9 @@ def test_version_debug_anywhere_and_the_light_planner_names() -> None:
     assert PLANNER_NAMES == tuple(PLANNERS)
     done = run("--version")
     assert done.returncode == 0 and done.stdout.startswith("cosim ") and "eclipse-sumo" in done.stdout
+    for anywhere in (("run", "ramp", "--version"), ("sweep", "--version"), ("scenario", "check", "--version")):
+        after = run(*anywhere)
+        assert (after.returncode, after.stdout, after.stderr) == (0, done.stdout, ""), anywhere
     done = run("plan", "no-such-case", "--debug")
     assert done.returncode != 0 and "Traceback" in done.stderr and "unknown case" in done.stderr
 
