@@ -171,7 +171,8 @@ def test_xml_that_does_not_parse_names_file_and_line(bend_net: Path, tmp_path: P
     broken = tmp_path / "broken.net.xml"
     broken.write_text("\n".join([*lines[:after], "    <edge id=unquoted/>", *lines[after:]]) + "\n")
     bad_line = after + 1  # 1-based number of the inserted line
-    with pytest.raises(InputError, match=rf"broken\.net\.xml: not well-formed XML at line {bad_line}, column 14"):
+    with pytest.raises(InputError, match=rf"broken\.net\.xml: XML does not parse at line {bad_line}, column 13 "
+                                         r"\(not well-formed \(invalid token\)\)$"):
         new_scenario_text(broken)
     not_a_net = tmp_path / "routes.net.xml"
     not_a_net.write_text("<routes/>\n")
@@ -180,7 +181,7 @@ def test_xml_that_does_not_parse_names_file_and_line(bend_net: Path, tmp_path: P
     scenario = tmp_path / "s.toml"
     scenario.write_text(new_scenario_text(bend_net, output_dir=tmp_path).replace(
         _reference(bend_net, tmp_path), "broken.net.xml"))
-    with pytest.raises(InputError, match=rf"s\.toml: network: .*broken\.net\.xml: not well-formed XML at line "
+    with pytest.raises(InputError, match=rf"s\.toml: network: .*broken\.net\.xml: XML does not parse at line "
                                          rf"{bad_line}"):
         check_scenario(scenario)
 

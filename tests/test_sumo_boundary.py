@@ -34,6 +34,65 @@ def test_no_module_outside_cosim_sumo_uses_the_kernels_sumo_module() -> None:
     assert not offenders, offenders
 
 
+SUMO_MODULES = ("libsumo", "traci", "sumolib")
+
+
+def test_no_module_outside_cosim_sumo_imports_a_sumo_module() -> None:
+    """libsumo, traci and sumolib are imported in ``cosim/sumo`` alone (the report code included)."""
+    offenders = []
+    for path in sorted([*(REPO / "cosim").rglob("*.py"), *(REPO / "analysis").rglob("*.py")]):
+        name = path.relative_to(REPO).as_posix()
+        if name.startswith("cosim/sumo/") or "/analysis/" in name and name.startswith("cosim/"):
+            continue  # cosim/analysis is the analysis folder itself
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            imported = [alias.name for alias in node.names] if isinstance(node, ast.Import) else \
+                [node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level else []
+            offenders += [f"{name}:{node.lineno}: {module}" for module in imported
+                          if module.split(".")[0] in SUMO_MODULES]
+    assert not offenders, offenders
+
+
+def _network_error(text: str, folder: Path) -> tuple[tuple[str | None, str], tuple[str | None, str]]:
+    """The error of the same broken network file through scenario loading and through authoring."""
+    from cosim.errors import InputError
+    from cosim.experiment.authoring import new_scenario_text
+    from cosim.experiment.scenario import load_scenario
+
+    network = folder / "user.net.xml"
+    network.write_text(text, encoding="utf-8")
+    scenario = folder / "s.toml"
+    scenario.write_text((REPO / "scenarios" / "ramp.toml").read_text(encoding="utf-8").replace(
+        'network = "ramp"', 'network = "user.net.xml"'), encoding="utf-8")
+    messages = []
+    for read in (lambda: load_scenario(scenario), lambda: new_scenario_text(network)):
+        try:
+            read()
+        except InputError as error:
+            messages.append((error.source, error.message))
+        else:
+            raise AssertionError("the broken network was read")
+    return messages[0], messages[1]
+
+
+def test_scenario_loading_and_authoring_read_a_network_through_one_function(tmp_path: Path) -> None:
+    """``cosim.sumo.netbuild.load_net`` is the one reader: a network file that does not parse, is not a
+    network, or that sumolib cannot read gives the same error, naming the file, whether a scenario is loaded
+    or written for it."""
+    from cosim.sumo.netbuild import net_file
+
+    ramp = net_file("ramp").read_text(encoding="utf-8")
+    unreadable = re.sub(r'(<connection from="ramp_in" to="merge" fromLane="0" toLane=")\d+"', r'\g<1>7"', ramp,
+                        count=1)
+    broken = ramp.replace("<edge ", "<edge id=unquoted ", 1)
+    expected = {"<routes/>\n": "expected a SUMO network (root element <net>), got <routes>",
+                unreadable: "not a readable SUMO network (",
+                broken: "XML does not parse at line "}
+    for text, start in expected.items():
+        loaded, authored = _network_error(text, tmp_path)
+        assert loaded == authored, (loaded, authored)
+        assert authored[0] == str(tmp_path / "user.net.xml") and authored[1].startswith(start), authored
+
+
 def _kernel_attributes(module: object, names: tuple[str, ...]) -> set[str]:
     """Attributes read off ``kernel``/``self.kernel`` in a module's source."""
     tree = ast.parse(Path(module.__file__).read_text(encoding="utf-8"))  # type: ignore[attr-defined]

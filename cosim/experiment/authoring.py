@@ -44,12 +44,9 @@ from __future__ import annotations
 import json
 import math
 import os
-import xml.parsers.expat
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
-
-import sumolib
 
 from cosim.config import load_dataclass, read_toml
 from cosim.errors import InputError
@@ -57,7 +54,7 @@ from cosim.experiment.scenario import ScenarioFile, VehicleSettings, check_entry
 from cosim.sumo.sumocfg import SumoConfig, count_demand, read_sumocfg
 from cosim.sumo.demand import DemandSpec, entry_counts
 from cosim.sumo.netbuild import (BUNDLED_NETWORKS, DETECTOR_SETBACK_M, NetworkInfo, SignalOnRoute,
-                                 entry_and_exit_edges, net_file, read_network, signals_on_route)
+                                 entry_and_exit_edges, load_net, net_file, read_network, signals_on_route)
 
 NET_SUFFIX = ".net.xml"
 VEHICLE_CLASS = "passenger"
@@ -74,39 +71,15 @@ MAX_SIGNAL_WAIT_S = 300.0          # [s] a longer worst-case red is flagged (a r
 
 # --- reading a network ------------------------------------------------------------------------------------
 
-def _well_formed_root(path: Path) -> str:
-    """Name of the root element of an XML file; InputError with line and column when it is not well formed."""
-    parser = xml.parsers.expat.ParserCreate()
-    root: list[str] = []
-
-    def first_element(name: str, _attributes: dict[str, str]) -> None:
-        root.append(name)
-        parser.StartElementHandler = None  # only the root is needed; expat checks the rest at C speed
-
-    parser.StartElementHandler = first_element
-    try:
-        with path.open("rb") as handle:
-            parser.ParseFile(handle)
-    except xml.parsers.expat.ExpatError as exc:
-        raise InputError(f"not well-formed XML at line {exc.lineno}, column {exc.offset + 1}: "
-                         f"{xml.parsers.expat.ErrorString(exc.code)}", source=str(path)) from None
-    return root[0] if root else ""
-
-
 def read_net(path: Path) -> Any:
-    """Parse a ``.net.xml`` with sumolib (internal edges left out); InputError naming the file (and the line
-    for XML syntax errors) when it is missing, not XML, not a SUMO network or has no edge cars may use."""
+    """A ``.net.xml`` read by ``cosim.sumo.netbuild.load_net`` (internal edges left out); InputError naming the
+    file (and the line for XML syntax errors) when it is missing, not XML, not a SUMO network or has no edge
+    cars may use."""
     if not path.is_file():
         raise InputError("network file not found", source=str(path))
     if not path.name.endswith(NET_SUFFIX):
         raise InputError(f"expected a SUMO network file whose name ends in {NET_SUFFIX}", source=str(path))
-    root = _well_formed_root(path)
-    if root != "net":
-        raise InputError(f"expected a SUMO network (root element <net>), got <{root}>", source=str(path))
-    try:
-        net = sumolib.net.readNet(str(path), withInternal=False)
-    except Exception as exc:  # sumolib raises KeyError/ValueError/... on missing or bad attributes
-        raise InputError(f"not a readable SUMO network ({type(exc).__name__}: {exc})", source=str(path)) from None
+    net = load_net(path)  # the reader scenario loading uses, with the same errors
     if not drivable_edges(net):
         raise InputError(f"the network has no edge {VEHICLE_CLASS} cars may use", source=str(path))
     return net

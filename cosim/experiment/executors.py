@@ -194,8 +194,9 @@ def child_main() -> None:
     results = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)
     threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
-    import libsumo  # the imports take seconds: pay them before saying ready
+    from cosim.sumo.process import close_leftover_simulation, preload_libsumo
 
+    preload_libsumo()  # the imports take seconds: pay them before saying ready
     import cosim.experiment.runner  # noqa: F401
 
     try:
@@ -205,10 +206,7 @@ def child_main() -> None:
             if task is None:
                 return
             row = _execute_here(task)
-            if libsumo.simulation.isLoaded():
-                with contextlib.suppress(Exception):
-                    libsumo.close()
-            reusable = not libsumo.simulation.isLoaded()
+            reusable = close_leftover_simulation()
             _send(results, (row, reusable))
             if not reusable:
                 return

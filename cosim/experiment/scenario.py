@@ -37,7 +37,7 @@ from cosim.data import SCENARIOS_DIR
 from cosim.errors import InputError
 from cosim.sumo.constants import LATERAL_RESOLUTION_M, STEP_LENGTH_S
 from cosim.sumo.demand import DEFAULT_CLASS_MIX, DemandSpec
-from cosim.sumo.netbuild import BUNDLED_NETWORKS, net_file
+from cosim.sumo.netbuild import BUNDLED_NETWORKS, load_net, net_file
 from cosim.sumo.sumocfg import SumoConfig, parse_xml, read_sumocfg
 
 SCENARIO_DIR = SCENARIOS_DIR
@@ -205,16 +205,7 @@ def scenario_path(name_or_path: str | Path) -> Path:
 def check_routes(network: str | Path, settings: ScenarioFile, *, source: str) -> None:
     """Every scenario vehicle's route uses edges of the network, consecutive edges connected, and its
     depart lane exists on its first edge (InputError otherwise), before SUMO starts."""
-    import sumolib  # sumolib only reads XML; importing it here keeps scenario parsing light
-
-    root = parse_xml(net_file(network)).getroot().tag  # a file that does not parse: InputError with its line
-    if root != "net":
-        raise InputError(f"expected a SUMO network (root element <net>), got <{root}>", source=str(net_file(network)))
-    try:
-        net = sumolib.net.readNet(str(net_file(network)), withInternal=False)
-    except Exception as exc:  # sumolib raises whatever its parser meets (IndexError, KeyError, SAX errors)
-        raise InputError(f"not a readable SUMO network ({type(exc).__name__}: {exc})",
-                         source=str(net_file(network))) from None
+    net = load_net(network)  # a file that does not parse, is not a network or sumolib cannot read: InputError
     for index, vehicle in enumerate((settings.ego, *settings.vehicles)):
         where = "ego.route" if index == 0 else f"vehicles[{index - 1}].route"
         edges = []

@@ -25,11 +25,13 @@ import tempfile
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import sumolib
 
 from cosim.data import NETWORKS_DIR
 from cosim.errors import InputError, SimulationError
+from cosim.sumo.sumocfg import xml_root_tag
 
 BUNDLED_NETWORKS: tuple[str, ...] = ("highway", "intersection", "ramp")
 
@@ -92,6 +94,25 @@ def net_file(name_or_folder: str | Path) -> Path:
     if not built.is_file():
         raise InputError(f"expected the network file {built.name} in the folder", source=str(folder))
     return built
+
+
+def load_net(name_or_path: str | Path, *, with_internal: bool = False) -> Any:
+    """sumolib's network of a bundled network name, a network folder or a ``.net.xml``: the one place a
+    network is read, for scenario loading, authoring and the network facts of this package. InputError
+    naming the file when it is missing, its XML does not parse (line and column), its root element is not
+    ``<net>``, or sumolib cannot read it (sumolib raises whatever its parser meets: IndexError, KeyError, ...)."""
+    given = Path(name_or_path)
+    if given.name.endswith(".net.xml") and not given.is_file():
+        raise InputError("network file not found", source=str(given))
+    path = net_file(name_or_path)
+    root = xml_root_tag(path)
+    if root != "net":
+        raise InputError(f"expected a SUMO network (root element <net>), got <{root}>", source=str(path))
+    try:
+        return sumolib.net.readNet(str(path), withInternal=with_internal)
+    except Exception as exc:
+        raise InputError(f"not a readable SUMO network ({type(exc).__name__}: {' '.join(str(exc).split())})",
+                         source=str(path)) from None
 
 
 def source_files(folder: Path) -> dict[str, Path]:
@@ -283,7 +304,7 @@ def read_network(name_or_path: str | Path) -> NetworkInfo:
     when the network has no entry with a route to an exit.
     """
     path = net_file(name_or_path)
-    net = sumolib.net.readNet(str(path), withInternal=False)
+    net = load_net(path)
     entry_edges, exit_edges = entry_and_exit_edges(net)
     routes = []
     for start in entry_edges:
@@ -356,7 +377,7 @@ def signals_on_route(net_path: str | Path, route: tuple[str, ...],
     """Every signalised movement of ``route`` (edge ids) in order, with its active program's timing
     (:class:`SignalOnRoute`); ``additional_files`` may redefine programs (a ``.sumocfg``'s)."""
     path = net_file(net_path)
-    net = sumolib.net.readNet(str(path), withInternal=False)
+    net = load_net(path)
     programs = active_programs((path, *(f for f in additional_files if Path(f).is_file())))
     found = []
     for before, after in zip(route, route[1:]):
@@ -398,7 +419,7 @@ class LaneShape:
 
 def network_shapes(path: str | Path) -> tuple[list[tuple[tuple[float, float], ...]], list[LaneShape]]:
     """(junction outlines with at least three points, every lane's :class:`LaneShape`) of a network."""
-    net = sumolib.net.readNet(str(net_file(path)), withInternal=True)
+    net = load_net(path, with_internal=True)
     junctions = [tuple((float(p[0]), float(p[1])) for p in node.getShape()) for node in net.getNodes()
                  if len(node.getShape()) >= 3]
     lanes = []

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
+import xml.parsers.expat
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,8 +31,35 @@ def parse_xml(path: str | Path) -> ET.ElementTree:
         return ET.parse(source)
     except ET.ParseError as exc:
         line, column = exc.position
-        raise InputError(f"XML does not parse at line {line}, column {column} ({exc.msg if hasattr(exc, 'msg') else exc})",
-                         source=str(source)) from None
+        raise InputError(_syntax_error(line, column, exc.code), source=str(source)) from None
+
+
+def _syntax_error(line: int, column: int, code: int) -> str:
+    """The one wording of an XML syntax error (``column`` counted from 0, as expat and ElementTree give it)."""
+    return f"XML does not parse at line {line}, column {column} ({xml.parsers.expat.ErrorString(code)})"
+
+
+def xml_root_tag(path: str | Path) -> str:
+    """The root element's name of an XML file, the whole file checked for syntax at C speed without building a
+    tree (a city network need not be held twice); a missing file or a syntax error is an InputError as in
+    :func:`parse_xml`."""
+    source = Path(path)
+    if not source.is_file():
+        raise InputError("file not found", source=str(source))
+    parser = xml.parsers.expat.ParserCreate()
+    root: list[str] = []
+
+    def first_element(name: str, _attributes: dict[str, str]) -> None:
+        root.append(name)
+        parser.StartElementHandler = None  # only the root is needed
+
+    parser.StartElementHandler = first_element
+    try:
+        with source.open("rb") as handle:
+            parser.ParseFile(handle)
+    except xml.parsers.expat.ExpatError as exc:
+        raise InputError(_syntax_error(exc.lineno, exc.offset, exc.code), source=str(source)) from None
+    return root[0] if root else ""
 
 
 @dataclass(frozen=True)
@@ -158,7 +186,7 @@ def redirect_outputs(config: SumoConfig, run_dir: str | Path) -> tuple[tuple[Pat
     return tuple(copies), options
 
 
-__all__ = ["COPY_PREFIX", "SumoConfig", "count_demand", "parse_xml", "read_sumocfg", "redirect_outputs"]
+__all__ = ["COPY_PREFIX", "SumoConfig", "count_demand", "parse_xml", "read_sumocfg", "redirect_outputs", "xml_root_tag"]
 
 
 REPLAY_FILE = "run.sumocfg"

@@ -25,10 +25,8 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
 
-import sumolib
-
 from cosim.errors import InputError, SimulationError
-from cosim.sumo.netbuild import (NETCONVERT_OPTIONS, _ending_lane_downstream, build_network, net_file,
+from cosim.sumo.netbuild import (NETCONVERT_OPTIONS, _ending_lane_downstream, build_network, load_net, net_file,
                                  read_network, source_files)
 
 LENGTH_TOLERANCE_M = 0.5  # [m] a built acceleration lane is within this of the requested length
@@ -98,7 +96,7 @@ def acceleration_lane(network: str | Path) -> AccelerationLane:
     """The acceleration lane of a network: the lane an on-ramp entry feeds that ends (InputError if none)."""
     path = net_file(network)
     info = read_network(path)
-    net = sumolib.net.readNet(str(path), withInternal=False)
+    net = load_net(path)
     for entry in info.entries:
         if not entry.is_ramp:
             continue
