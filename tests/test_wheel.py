@@ -1,6 +1,8 @@
 """The package as a user installs it: a wheel, installed outside the repository, runs a bundled scenario,
-finds the bundled experiments from an empty folder and writes a report, and installs nothing but ``cosim``
-(issue 16: its report code is ``cosim.analysis``, not a generic top-level ``analysis``)."""
+finds the bundled experiments from an empty folder, writes, checks, runs and replays a scenario for a
+network in a user's folder, writes a report, declares its command, licence and dependency floors, and
+installs nothing but ``cosim`` (issue 16: its report code is ``cosim.analysis``, not a top-level
+``analysis``)."""
 
 from __future__ import annotations
 
@@ -68,6 +70,55 @@ def test_an_installed_wheel_knows_the_bundled_experiments_and_their_scenarios(in
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-3000:]
     assert done.stdout.split()[0] == "60"
+
+
+def test_an_installed_wheel_resolves_a_bundled_experiment_by_name_on_the_command_line(installed: Path,
+                                                                                       tmp_path: Path) -> None:
+    """``cosim sweep quick`` from an empty folder finds the wheel's experiment and its 60 runs (re-summarising
+    an empty results folder resolves the whole grid without starting SUMO); an unknown name is one line."""
+    done = cosim(installed, tmp_path, "sweep", "quick", "--resummarise", "-o", "results")
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "quick: re-summarised 0 finished run(s) of 60 from their stored logs" in done.stderr, done.stderr
+    unknown = cosim(installed, tmp_path, "sweep", "no-such-experiment")
+    errors = [line for line in unknown.stderr.splitlines() if not line.startswith("COSIM_FILE")]
+    assert unknown.returncode == 2 and len(errors) == 1 and "no-such-experiment" in errors[0], unknown.stderr
+
+
+def test_an_installed_wheel_writes_checks_runs_and_replays_a_scenario_for_a_users_network(
+        installed: Path, tmp_path: Path) -> None:
+    """A network in a user's own folder: ``scenario new``, ``scenario check``, ``run`` into a relative folder
+    (the wheel's vehicle types and detectors are found), and its ``sumo/run.sumocfg`` replays in plain SUMO."""
+    from cosim.sumo.netbuild import find_sumo_binary, net_file
+
+    (tmp_path / "mine").mkdir()
+    shutil.copyfile(net_file("ramp"), tmp_path / "mine" / "merge.net.xml")
+    for args in (("scenario", "new", "--net", "mine/merge.net.xml", "-o", "mine/merge.toml"),
+                 ("scenario", "check", "mine/merge.toml")):
+        done = cosim(installed, tmp_path, *args)
+        assert done.returncode == 0, (args, done.stderr[-3000:])
+    assert "ready to run" in done.stdout, done.stdout
+    done = cosim(installed, tmp_path, "run", "mine/merge.toml", "--duration", "90", "--json", "-o", "out")
+    assert done.returncode == 0, done.stderr[-3000:]
+    summary = json.loads(done.stdout)
+    assert summary["status"] == "ok" and summary["inserted"] > 0, summary
+    assert (tmp_path / "out" / "sumo" / "vtypes.add.xml").is_file()
+    replay = subprocess.run([str(find_sumo_binary("sumo")), "-c", "out/sumo/run.sumocfg", "--no-step-log", "true",
+                             "--duration-log.statistics", "true"], cwd=tmp_path, capture_output=True, text=True,
+                            timeout=300)
+    assert replay.returncode == 0, replay.stderr[-2000:]
+    assert f"Inserted: {summary['inserted']}" in replay.stdout, replay.stdout[-2000:]
+
+
+def test_an_installed_wheel_declares_its_command_licence_and_dependency_floors(installed: Path) -> None:
+    (info,) = installed.glob("cosim-*.dist-info")
+    assert "cosim = cosim.cli:main" in (info / "entry_points.txt").read_text()
+    metadata = (info / "METADATA").read_text(encoding="utf-8")
+    assert "License-Expression: EPL-2.0" in metadata.splitlines()  # an SPDX string, not a TOML table
+    requires = [line.split(": ", 1)[1] for line in metadata.splitlines() if line.startswith("Requires-Dist: ")]
+    core = [line for line in requires if "extra ==" not in line]
+    assert "scipy>=1.15" in core and any(line.startswith("pillow") for line in core)  # bootstrap(rng=); PIL
+    assert not any(line.startswith("dask") for line in core)  # only --scheduler needs it: the [cluster] extra
+    assert 'dask[distributed]>=2024.8; extra == "cluster"' in requires
 
 
 def test_an_installed_wheel_has_no_top_level_package_but_cosim(installed: Path) -> None:
