@@ -14,14 +14,15 @@ Commands:
   cosim scenario new --net NET.net.xml|CONFIG.sumocfg [--from EDGE --to EDGE] -o SCENARIO.toml [--force]
   cosim scenario check SCENARIO.toml
       write a commented starting scenario for a network; validate a scenario and say what a run will do
-  cosim sweep EXPERIMENT [--workers N] [--scheduler ADDRESS] [--out DIR] [--retries N] [--timeout-s S]
-              [--sumo-arg OPTION=VALUE] [--fcd]
+  cosim sweep EXPERIMENT [--workers N] [--seeds A:B] [--scheduler ADDRESS] [-o DIR] [--retries N]
+              [--timeout-s S] [--sumo-arg OPTION=VALUE] [--fcd] [--resummarise]
       a grid of runs (scenario x density x planner x config x seed) from an experiment file; resumable
   cosim report RESULTS_DIR [-o report.html] [--baseline PLANNER] [--measures M ...]
       statistical safety report from a results folder (summary.parquet or summary.csv)
 
-Every user error prints one line ``cosim: error: ...`` and exits with code 2; ``--debug`` shows the
-traceback instead.
+Every user error prints one line ``cosim: error: ...`` and exits with code 2; ``--debug`` (anywhere) shows the
+traceback instead; ``--version`` (anywhere) names cosim and its SUMO. ``-o``/``--out`` is where every command
+writes.
 """
 
 from __future__ import annotations
