@@ -42,6 +42,7 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/measures_cost.py
 	$(BIN)/python benchmarks/sweep_scaling.py
 	$(BIN)/python benchmarks/long_run_memory.py
+	$(BIN)/python benchmarks/cli_startup.py
 
 clean:
 	rm -rf $(VENV) results .pytest_cache
