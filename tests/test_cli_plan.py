@@ -94,6 +94,21 @@ def test_version_debug_anywhere_and_the_light_planner_names() -> None:
     assert done.returncode != 0 and "Traceback" in done.stderr and "unknown case" in done.stderr
 
 
+def test_the_help_and_the_default_planner_path_import_no_heavy_module() -> None:
+    """``cosim --help`` stays fast (issue 16: < 0.5 s, benchmarks/cli_startup.py) because building the parser
+    imports none of the numerical or SUMO libraries; ``cosim plan`` with the default solver never imports
+    cvxpy (0.8 s to import; only the CLARABEL/OSQP solvers need it)."""
+    code = ("import sys, io, contextlib; started = set(sys.modules); from cosim.cli import build_parser, main; "
+            "build_parser(); heavy = ('numpy', 'pandas', 'scipy', 'cvxpy', 'matplotlib', 'libsumo', 'traci', "
+            "'sumolib', 'importlib.metadata'); print(' '.join(m for m in heavy if m in set(sys.modules) - started)); "
+            "out = io.StringIO(); contextlib.redirect_stdout(out).__enter__(); code = main(['plan', 'consecutive']); "
+            "print('cvxpy' in sys.modules, 'numpy' in sys.modules, code, file=sys.stderr)")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert done.stdout.strip() == "", done.stdout  # nothing heavy before a command runs
+    assert done.stderr.strip().splitlines()[-1] == "False True 0", done.stderr[-2000:]
+
+
 def test_sweep_seeds_option_is_parsed_like_runseeds() -> None:
     from cosim.cli import parse_seeds
     from cosim.errors import InputError
