@@ -14,14 +14,15 @@ Commands:
   cosim scenario new --net NET.net.xml|CONFIG.sumocfg [--from EDGE --to EDGE] -o SCENARIO.toml [--force]
   cosim scenario check SCENARIO.toml
       write a commented starting scenario for a network; validate a scenario and say what a run will do
-  cosim sweep EXPERIMENT [--workers N] [--scheduler ADDRESS] [--out DIR] [--retries N] [--timeout-s S]
-              [--sumo-arg OPTION=VALUE] [--fcd]
+  cosim sweep EXPERIMENT [--workers N] [--seeds A:B] [--scheduler ADDRESS] [-o DIR] [--retries N]
+              [--timeout-s S] [--sumo-arg OPTION=VALUE] [--fcd] [--resummarise]
       a grid of runs (scenario x density x planner x config x seed) from an experiment file; resumable
   cosim report RESULTS_DIR [-o report.html] [--baseline PLANNER] [--measures M ...]
       statistical safety report from a results folder (summary.parquet or summary.csv)
 
-Every user error prints one line ``cosim: error: ...`` and exits with code 2; ``--debug`` shows the
-traceback instead.
+Every user error prints one line ``cosim: error: ...`` and exits with code 2; ``--debug`` (anywhere) shows the
+traceback instead; ``--version`` (anywhere) names cosim and its SUMO. ``-o``/``--out`` is where every command
+writes.
 """
 
 from __future__ import annotations
@@ -137,9 +138,7 @@ def command_run(args: argparse.Namespace) -> int:
             replace(scenario.settings.controller, style=args.style)
         except InputError as error:  # an unknown style (the scenario may define its own)
             raise InputError(error.message, field="--style") from None
-    if not args.json:
-        print(f"running {args.scenario} with {args.planner} (seed {args.seed}) into {out}/ ...", file=sys.stderr)
-    result = run(spec, out, progress=True)
+    result = run(spec, out, progress=True)  # says what runs where once the input is checked
     summary = result.summary
     if args.json:
         print(json_text(summary), end="")
@@ -280,7 +279,8 @@ def command_report(args: argparse.Namespace) -> int:
 def build_parser() -> ArgumentParser:
     parser = ArgumentParser(prog="cosim", description="SUMO co-simulation traffic study tool")
     parser.add_argument("--debug", action="store_true", help="show tracebacks of errors (allowed anywhere)")
-    parser.add_argument("--version", action="version", version=version_line())
+    parser.add_argument("--version", action="store_true",  # handled in main, before parsing (allowed anywhere)
+                        help="print cosim's version and the SUMO it drives (allowed anywhere)")
     sub = parser.add_subparsers(dest="command", parser_class=ArgumentParser, metavar="COMMAND")
     sub.required = True
 
@@ -399,6 +399,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
     argv = [a for a in argv if a != "--debug"]  # --debug works before or after the subcommand
+    if "--version" in argv:  # so does --version (its SUMO version is looked up only here: --help stays fast)
+        print(version_line())
+        return 0
     try:
         args = build_parser().parse_args(argv)
         handler: Callable[[argparse.Namespace], int] = args.handler
