@@ -33,6 +33,8 @@ def test_resolved_settings_carry_the_overrides_and_the_run_identity(ablation_run
     assert planner["t_safe_s"] == 4.0  # the override, not the scenario's 2.5
     assert resolved["settings"]["run"]["duration_s"] == 75.0
     assert resolved["sumo_command"][0].endswith("sumo") and "--seed" in resolved["sumo_command"]
+    events = json.loads((ablation_run / "run.json").read_text(encoding="utf-8"))
+    assert events["sumo_command"] == resolved["sumo_command"]   # run.json carries the command line too
 
 
 def test_the_replay_configuration_runs_the_same_hdv_demand(ablation_run: Path) -> None:

@@ -91,6 +91,7 @@ class RunEvents:
     loop_counts_warmup: dict[str, int] = field(default_factory=dict)
     loop_counts_end: dict[str, int] = field(default_factory=dict)
     mean_speed_m_s: float = math.nan
+    sumo_command: list[str] = field(default_factory=list)  # the SUMO command line of the run (as in resolved.json)
     extra: dict[str, Any] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:

@@ -178,6 +178,7 @@ class _Run:
                              lateral_resolution_m=run.lateral_resolution_m, seed=self.spec.seed,
                              end_time_s=events.duration_s + run.step_length_s, extra_options=tuple(extra))
         self.sumo_command = kernel.command_line(options)
+        self.events.sumo_command = list(self.sumo_command)
         write_json(self.out_dir / RESOLVED_FILE, self.resolved())
         write_replay_config(self.sumo_command, inputs.run_dir / REPLAY_FILE)
         kernel.start(options)
