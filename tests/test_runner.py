@@ -233,8 +233,11 @@ def test_same_spec_gives_the_same_run_and_another_seed_does_not(
     assert not differing, f"two runs of the same spec differ in {differing}"
     first_events, second_events = read_json(cli_dir / RUN_FILE), read_json(library.out_dir / RUN_FILE)
     differing = {key: (first_events[key], second_events.get(key)) for key in first_events
-                 if key != "wall_s" and not same_value(first_events[key], second_events.get(key))}
+                 if key not in ("wall_s", "sumo_command") and not same_value(first_events[key], second_events.get(key))}
     assert not differing, f"run.json of two runs of the same spec differ in {differing}"
+    # the command lines differ only in the run folder they name
+    assert [arg.replace(str(cli_dir.resolve()), "RUN") for arg in first_events["sumo_command"]] == \
+        [arg.replace(str(library.out_dir.resolve()), "RUN") for arg in second_events["sumo_command"]]
     pd.testing.assert_frame_equal(pd.read_parquet(cli_dir / EGO_STEPS_FILE), library.ego_steps, check_exact=True)
     pd.testing.assert_frame_equal(pd.read_parquet(cli_dir / NEIGHBOUR_STEPS_FILE), library.neighbour_steps,
                                   check_exact=True)
