@@ -77,6 +77,8 @@ LATERAL_CLEARANCE_M = 0.3  # [m] the lateral motion pauses rather than come clos
 FITTING_PLANNER = "quintic"  # the closed-form rest-to-rest quintic: exactly the requested duration
 ROOM_SHARE = 0.8  # [-] a change out of an ending lane plans to be inside the target lane within this share
 #                    of the room left
+JUNCTION_JERK_SHARE = 5.0 / 6.0  # [-] of j dt^3: a replan starts from the plan's state if its first move keeps
+#                                  the third difference within this (a plan at its bound j: 5/6 j dt^3)
 MIN_PLANNING_SPEED_M_S = 0.5  # [m/s] below this the ego does not start or replan a lateral manoeuvre (except
 #                               to leave a lane that ends: a stuck merger plans as if at this speed)
 
@@ -990,14 +992,36 @@ class EgoController:
         return True, False
 
     def _lateral_state(self, vehicle: VehicleState, now: float) -> tuple[float, float]:
-        """(lateral speed [m/s], lateral acceleration [m/s2]) the ego executes now: the plan's, scaled by the
-        rate its clock ran at in the last step (:meth:`_advance_clock`)."""
+        """(lateral speed [m/s], lateral acceleration [m/s2]) the ego executes now, for a plan made now.
+
+        The plan's state at the rate r its clock ran at in the last step (r v, r^2 a) where the first move a
+        plan from it makes continues the commanded moves within JUNCTION_JERK_SHARE of the planner's jerk
+        bound j (third difference of the positions, the new plan's own jerk not counted: it adds at most
+        j dt^3 / 6); always so while the clock runs at a constant rate (the time-scaled plan is as smooth as
+        the plan). Where the rate changed, r^2 a misses the clock's own change, v dr/dt, which is all of the
+        deceleration while the clock slows for a car coming alongside (measured: replans from r^2 a started
+        at +0.1-0.7 m/s2 where the commanded motion was at -1.5 to -1.9 m/s2, 15.7-22.3 m/s3): then the
+        state of the quadratic through the last three commanded positions (a = (last move - the one before)
+        / dt^2, speed = last move / dt + a dt / 2), from which the junction's third difference is the new
+        plan's own jerk times dt^3 / 6. Its acceleration is kept within the planner's bound and its speed
+        never points against the last move (after an abrupt stop for a car beside the quadratic would
+        extrapolate backwards)."""
         plan = self._plan
         if plan is None:
             return vehicle.lateral_speed_m_s, 0.0
-        rate = self._clock_rate
+        rate, dt = self._clock_rate, self.kernel.step_length_s
         speed, acceleration = plan.lateral_state_at(now)
-        return rate * speed, rate * rate * acceleration
+        speed, acceleration = rate * speed, rate * rate * acceleration
+        last, before = self._moves
+        junction = speed * dt + 0.5 * acceleration * dt ** 2 - (2.0 * last - before)
+        if abs(junction) <= JUNCTION_JERK_SHARE * self.parameters.planner.max_lat_jerk_m_s3 * dt ** 3:
+            return speed, acceleration
+        bound = self.parameters.planner.max_lat_acc_m_s2
+        acceleration = min(max((last - before) / dt ** 2, -bound), bound)
+        speed = last / dt + 0.5 * acceleration * dt
+        if speed * last <= 0.0:
+            speed = last / dt
+        return speed, acceleration
 
     def _room_limited(self, duration_s: float, lateral_distance_m: float, speed_m_s: float,
                       lane_end_m: float) -> float:
