@@ -62,6 +62,7 @@ LIMITS_AHEAD_MARGIN_M = 10.0  # [m] lanes ahead are looked at up to the braking 
 AT_END_ROOM_M = 2.0  # [m] closer than this to the exit point of an ending lane a change out runs from rest
 STANDSTILL_LATERAL_SPEED_M_S = 0.2  # [m/s] peak lateral speed of a change out of an ending lane at rest
 STOP_PROFILE_SHARE = 0.7  # [-] of the continuous-time jerk-limited stop's peak deceleration (_lateral_stop_rate)
+STOP_SIMULATION_STEPS = 200  # the simulated lateral stop (lateral_stop) gives up after this many steps
 SIDESWIPE_LOOKAHEAD_S = 0.5  # [s] a vehicle coming alongside this long after a lateral stop would end counts
 CLOCK_RATE_ACCEL_M_S2 = 0.5  # [m/s2] lateral acceleration a plan's clock may add per step as its rate rises
 LANE_END_CHANGE_MARGIN_M = 1.0  # [m] during a manoeuvre at a lane end the ego may drive to this short of it
@@ -257,6 +258,29 @@ def exit_speed_cap(speed_m_s: float, room_m: float, inside_s: float, stop_decel_
         if deceleration > 0.0:
             return min(max(speed_m_s - deceleration * dt, 0.0), braking_cap)
     return min(room_m / inside_s, braking_cap)
+
+
+def lateral_stop(last_m: float, before_m: float, dt: float, jerk_m_s3: float) -> tuple[float, float, float]:
+    """(time [s], distance [m], first move [m]) of the lateral stop :meth:`EgoController._lateral_stop_rate`
+    makes after commanded moves ``last_m`` and ``before_m`` [m] (the latest first, positive towards the side
+    it moves to), step by step: the acceleration towards rest falls by at most ``jerk_m_s3`` dt per step to
+    at most STOP_PROFILE_SHARE x sqrt(2 j v). An ego still accelerating sideways covers more than the
+    closed-form estimate of :meth:`EgoController._sideswipe_risk` (half its speed times 2 sqrt(v / j) /
+    STOP_PROFILE_SHARE): at 1.3 m/s and +1.5 m/s2, 0.94 m against 0.86 m."""
+    last, before = max(last_m, 0.0), before_m
+    time_s = distance_m = 0.0
+    first = None
+    for _ in range(STOP_SIMULATION_STEPS):
+        if last <= 0.0:
+            break
+        speed = last / dt
+        towards = max((last - before) / dt ** 2 - jerk_m_s3 * dt,
+                      -STOP_PROFILE_SHARE * math.sqrt(2.0 * jerk_m_s3 * speed))
+        last, before = max(0.0, speed + towards * dt) * dt, last
+        first = last if first is None else first
+        time_s += dt
+        distance_m += last
+    return time_s, distance_m, 0.0 if first is None else first
 
 
 def check_times(start_s: float, end_s: float, step_s: float) -> np.ndarray:
@@ -727,20 +751,27 @@ class EgoController:
 
     def _sideswipe_risk(self, vehicle: VehicleState, neighbours: tuple[NeighbourState, ...], now: float,
                         dt: float) -> str | None:
-        """``"beside"`` when the plan's next lateral move brings the ego within ``LATERAL_CLEARANCE_M`` [m]
-        of a vehicle alongside (longitudinal overlap of the bodies) on the side it moves to; ``"coming"`` when
-        a vehicle on that side is alongside, or will be within the time a jerk-limited lateral stop takes
-        plus ``SIDESWIPE_LOOKAHEAD_S`` (both at their present speeds) while the ego is not yet in its band,
-        closer than that clearance plus the stop's lateral distance; else None."""
+        """``"beside"`` when even the next move of a jerk-limited lateral stop (:func:`lateral_stop`, at most
+        the plan's move) brings the ego within ``LATERAL_CLEARANCE_M`` [m] of a vehicle alongside
+        (longitudinal overlap of the bodies) on the side it moves to (measured: judged on the plan's own
+        move at the full rate, a creeping change whose clock had slowed to 0.6 for that car was stopped in
+        one step with 0.345 m to spare, 27.7 m/s3); ``"coming"`` when a vehicle on that side is alongside,
+        or will be within the time such a stop takes plus ``SIDESWIPE_LOOKAHEAD_S`` (both at their present
+        speeds) while the ego is not yet in its band, closer than that clearance plus the stop's lateral
+        distance (the larger of the closed form and :func:`lateral_stop`); else None."""
         plan = self._plan
         assert plan is not None
         move = self._plan_move(plan, now, dt, 1.0)
         if abs(move) < 1e-9:
             return None
+        along, jerk = math.copysign(1.0, move), self.parameters.planner.max_lat_jerk_m_s3
         lateral_speed = abs(self._moves[0]) / dt
-        jerk = self.parameters.planner.max_lat_jerk_m_s3
         stop_s = 2.0 * math.sqrt(lateral_speed / jerk) / STOP_PROFILE_SHARE
-        stop_m = 0.5 * lateral_speed * stop_s + abs(move)
+        stop_m = 0.5 * lateral_speed * stop_s
+        simulated_s, simulated_m, _ = lateral_stop(along * move, along * self._moves[0], dt, jerk)
+        stop_s, stop_m = max(stop_s, simulated_s), max(stop_m, simulated_m) + abs(move)  # after the coming move
+        # the move a stop starting now makes (a stop from the executed motion, never more than the plan's)
+        stopping = min(abs(move), lateral_stop(along * self._moves[0], along * self._moves[1], dt, jerk)[2])
         horizon = stop_s + SIDESWIPE_LOOKAHEAD_S
         risk = None
         for n in neighbours:
@@ -750,7 +781,7 @@ class EgoController:
             clearance = abs(rel_d) - 0.5 * (vehicle.width_m + width)
             half = 0.5 * (vehicle.length_m + length)
             if abs(n.rel_s_m) < half:
-                if clearance - abs(move) < LATERAL_CLEARANCE_M:
+                if clearance - stopping < LATERAL_CLEARANCE_M:
                     return "beside"
                 if clearance - stop_m < LATERAL_CLEARANCE_M:
                     risk = "coming"
