@@ -64,6 +64,7 @@ STANDSTILL_LATERAL_SPEED_M_S = 0.2  # [m/s] peak lateral speed of a change out o
 STOP_PROFILE_SHARE = 0.7  # [-] of the continuous-time jerk-limited stop's peak deceleration (_lateral_stop_rate)
 STOP_SIMULATION_STEPS = 200  # the simulated lateral stop (lateral_stop) gives up after this many steps
 SIDESWIPE_LOOKAHEAD_S = 0.5  # [s] a vehicle coming alongside this long after a lateral stop would end counts
+RATE_EASE_SHARE = 0.5  # [-] of j dt^3: how much the rise of a plan's clock rate may change per step near rate 1
 CLOCK_RATE_ACCEL_M_S2 = 0.5  # [m/s2] lateral acceleration a plan's clock may add per step as its rate rises
 LANE_END_CHANGE_MARGIN_M = 1.0  # [m] during a manoeuvre at a lane end the ego may drive to this short of it
 DURATION_STEP_S = 0.25  # [s] a bounded manoeuvre's duration grows in these steps until it keeps the bounds
@@ -400,6 +401,7 @@ class EgoController:
         self._free_accel_m_s2 = 0.0  # [m/s2] the IDM acceleration without gap alignment, this step
         self._longitudinal_now = parameters.longitudinal  # the speed controller's parameters this step
         self._clock_rate = 1.0  # [-] rate of the plan's clock in the last step (_advance_clock)
+        self._rate_rise = 0.0  # [-] the change of that rate in the last step
         self._moves = (0.0, 0.0)  # [m] the lateral moves commanded in the last two steps, the latest first
         self._fell_back = False
         self._ego_ceiling_m_s = math.inf  # [m/s] the fastest the ego will drive over a plan, this step
@@ -560,6 +562,8 @@ class EgoController:
             rate = min(rate, self._lateral_stop_rate(plan, now, dt))
             holding = holding or rate <= 0.0
         rate = min(rate, self._clock_rate + CLOCK_RATE_ACCEL_M_S2 * dt / max(plan.peak_lateral_speed, 1e-6))
+        if rate > self._clock_rate:
+            rate = min(rate, self._clock_rate + self._rate_ease_in(plan, now, dt))
         if risk != "beside" and (rate < 1.0 or self._clock_rate < 1.0):
             # a stop for a car beside may be abrupt; every other change of rate is smooth (at rate 1
             # throughout the plan is followed as planned, its own jerk bounded by the planner)
@@ -567,7 +571,28 @@ class EgoController:
         if holding:
             self.state = "hold"
         plan.start_time_s += dt * (1.0 - rate)
+        self._rate_rise = rate - self._clock_rate
         self._clock_rate = rate
+
+    def _rate_ease_in(self, plan: ActivePlan, now: float, dt: float) -> float:
+        """Largest rise [-] of the clock's rate this step: the last rise plus at most b, and no more than lets
+        the rate reach 1 with its rise falling by at most b per step (n rises b, 2b, .. cover about
+        rise^2 / (2b) + rise / 2). b is the change of rise that moves the ego by RATE_EASE_SHARE of the jerk
+        budget the plan leaves, (j - |plan jerk|) dt^3, at the plan's lateral speed v (j: the planner's jerk
+        bound). A rising rate adds the lateral acceleration v dr/dt; arriving at rate 1, where it cannot rise
+        further, at full rise took that acceleration away in one step, on top of the plan's own jerk
+        (measured: a clock recovering from a stop for a car coming alongside rose 0.943 -> 0.970 -> 0.996 ->
+        1 while the plan ran at -6 m/s3: 9.1 m/s3). Where the plan uses all of j the rate stays as it is (a
+        constant rate is as smooth as the plan)."""
+        t = now - plan.start_time_s
+        speed = abs(float(plan.trajectory.d(t, 1)))
+        if speed < 1e-6:
+            return 1.0
+        jerk = self.parameters.planner.max_lat_jerk_m_s3
+        budget = max(jerk - abs(float(plan.trajectory.d(t, 3))), 0.0)
+        b = RATE_EASE_SHARE * budget * dt ** 2 / speed
+        room = max(1.0 - self._clock_rate, 0.0)
+        return min(max(self._rate_rise, 0.0) + b, -0.5 * b + math.sqrt(0.25 * b * b + 2.0 * b * room))
 
     def _plan_move(self, plan: ActivePlan, now: float, dt: float, rate: float) -> float:
         """[m] the lateral move of the coming step at clock ``rate`` (before the clock is moved)."""
