@@ -555,15 +555,15 @@ class EgoController:
             rate, holding = max(slowest, 0.0) / CREEP_SPEED_M_S, True
             if not plan.aborting and plan.exit_by_m - vehicle.distance_m < AT_END_ROOM_M:
                 rate, holding = max(rate, plan.standstill_rate), False
-        risk = self._sideswipe_risk(vehicle, neighbours, now, dt)
+        rate = min(rate, self._clock_rate + CLOCK_RATE_ACCEL_M_S2 * dt / max(plan.peak_lateral_speed, 1e-6))
+        if rate > self._clock_rate:
+            rate = min(rate, self._clock_rate + self._rate_ease_in(plan, now, dt))
+        risk = self._sideswipe_risk(vehicle, neighbours, now, dt, rate)
         if risk == "beside":
             rate, holding = 0.0, True
         elif risk == "coming":
             rate = min(rate, self._lateral_stop_rate(plan, now, dt))
             holding = holding or rate <= 0.0
-        rate = min(rate, self._clock_rate + CLOCK_RATE_ACCEL_M_S2 * dt / max(plan.peak_lateral_speed, 1e-6))
-        if rate > self._clock_rate:
-            rate = min(rate, self._clock_rate + self._rate_ease_in(plan, now, dt))
         if risk != "beside" and (rate < 1.0 or self._clock_rate < 1.0):
             # a stop for a car beside may be abrupt; every other change of rate is smooth (at rate 1
             # throughout the plan is followed as planned, its own jerk bounded by the planner)
@@ -578,8 +578,8 @@ class EgoController:
         """Largest rise [-] of the clock's rate this step: the last rise plus at most b, and no more than lets
         the rate reach 1 with its rise falling by at most b per step (n rises b, 2b, .. cover about
         rise^2 / (2b) + rise / 2). b is the change of rise that moves the ego by RATE_EASE_SHARE of the jerk
-        budget the plan leaves, (j - |plan jerk|) dt^3, at the plan's lateral speed v (j: the planner's jerk
-        bound). A rising rate adds the lateral acceleration v dr/dt; arriving at rate 1, where it cannot rise
+        budget the plan leaves at the present rate r, (j - r^3 |plan jerk|) dt^3, at the plan's lateral speed
+        v (j: the planner's jerk bound). A rising rate adds the lateral acceleration v dr/dt; arriving at rate 1, where it cannot rise
         further, at full rise took that acceleration away in one step, on top of the plan's own jerk
         (measured: a clock recovering from a stop for a car coming alongside rose 0.943 -> 0.970 -> 0.996 ->
         1 while the plan ran at -6 m/s3: 9.1 m/s3). Where the plan uses all of j the rate stays as it is (a
@@ -589,7 +589,7 @@ class EgoController:
         if speed < 1e-6:
             return 1.0
         jerk = self.parameters.planner.max_lat_jerk_m_s3
-        budget = max(jerk - abs(float(plan.trajectory.d(t, 3))), 0.0)
+        budget = max(jerk - self._clock_rate ** 3 * abs(float(plan.trajectory.d(t, 3))), 0.0)
         b = RATE_EASE_SHARE * budget * dt ** 2 / speed
         room = max(1.0 - self._clock_rate, 0.0)
         return min(max(self._rate_rise, 0.0) + b, -0.5 * b + math.sqrt(0.25 * b * b + 2.0 * b * room))
@@ -775,9 +775,9 @@ class EgoController:
         return obstacle.s < 0.0 and abs(obstacle.d - ego.d) < 0.5 * (obstacle.width + ego.width)
 
     def _sideswipe_risk(self, vehicle: VehicleState, neighbours: tuple[NeighbourState, ...], now: float,
-                        dt: float) -> str | None:
+                        dt: float, rate: float = 1.0) -> str | None:
         """``"beside"`` when even the next move of a jerk-limited lateral stop (:func:`lateral_stop`, at most
-        the plan's move) brings the ego within ``LATERAL_CLEARANCE_M`` [m] of a vehicle alongside
+        the plan's move at the clock ``rate`` [-] chosen so far) brings the ego within ``LATERAL_CLEARANCE_M`` [m] of a vehicle alongside
         (longitudinal overlap of the bodies) on the side it moves to (measured: judged on the plan's own
         move at the full rate, a creeping change whose clock had slowed to 0.6 for that car was stopped in
         one step with 0.345 m to spare, 27.7 m/s3); ``"coming"`` when a vehicle on that side is alongside,
@@ -786,17 +786,19 @@ class EgoController:
         distance (the larger of the closed form and :func:`lateral_stop`); else None."""
         plan = self._plan
         assert plan is not None
-        move = self._plan_move(plan, now, dt, 1.0)
+        move = self._plan_move(plan, now, dt, rate)  # at the clock's rate so far (at most 1)
         if abs(move) < 1e-9:
             return None
         along, jerk = math.copysign(1.0, move), self.parameters.planner.max_lat_jerk_m_s3
         lateral_speed = abs(self._moves[0]) / dt
         stop_s = 2.0 * math.sqrt(lateral_speed / jerk) / STOP_PROFILE_SHARE
         stop_m = 0.5 * lateral_speed * stop_s
-        simulated_s, simulated_m, _ = lateral_stop(along * move, along * self._moves[0], dt, jerk)
-        stop_s, stop_m = max(stop_s, simulated_s), max(stop_m, simulated_m) + abs(move)  # after the coming move
-        # the move a stop starting now makes (a stop from the executed motion, never more than the plan's)
-        stopping = min(abs(move), lateral_stop(along * self._moves[0], along * self._moves[1], dt, jerk)[2])
+        # the stop starting now, from the commanded motion (at rest: none, as the closed form): its time and
+        # its first move (never more than the plan's); and the stop after the coming move, whose distance
+        # the lateral motion needs if it goes on this step (from rest the plan accelerates towards the car)
+        simulated_s, _, first = lateral_stop(along * self._moves[0], along * self._moves[1], dt, jerk)
+        stop_s, stopping = max(stop_s, simulated_s), min(abs(move), first)
+        stop_m = abs(move) + max(stop_m, lateral_stop(abs(move), along * self._moves[0], dt, jerk)[1])
         horizon = stop_s + SIDESWIPE_LOOKAHEAD_S
         risk = None
         for n in neighbours:
