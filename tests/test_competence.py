@@ -753,6 +753,72 @@ def test_a_turned_body_is_covered_by_its_lane_aligned_box() -> None:
     assert footprint(neighbour(4.64, 3.24, 1.4)) == (3.24, 5.0, 1.8)  # upright: the body itself
 
 
+# --- comfort: replans and lateral stops for a car coming alongside --------------------------------------------
+
+def pass_alongside(planner: str, gap_m: float, faster_m_s: float, replan_interval_s: float) -> EgoController:
+    """A change from lane 0 to lane 1 at 20 m/s; 1 s in, a car appears in lane 1 ``gap_m`` [m] behind the
+    ego's front, ``faster_m_s`` [m/s] faster, and passes alongside. Replans every ``replan_interval_s`` [s]
+    (the grid's runs replanned at every step while the predicted TTC stayed below T_safe)."""
+    kernel = road()
+    add(kernel, "ego", 0, 100.0, 20.0)
+    kernel.step()
+
+    def script(k: FakeKernel, t: float) -> None:
+        if abs(t - 1.0) < 1e-9:
+            add(k, "fast", 1, k.ego_state("ego").lane_pos_m - gap_m, 20.0 + faster_m_s)
+        if "fast" in k.vehicle_ids():
+            k.set_ego_speed("fast", 20.0 + faster_m_s)
+
+    controller = EgoController(kernel, planner, controller_parameters(20.0, replan_interval_s=replan_interval_s),
+                               LaneMission("ego", 1))
+    assert not drive(controller, kernel, 10.0, script)
+    assert controller.mission_success
+    return controller
+
+
+def test_a_replan_while_the_clock_slows_for_a_car_alongside_continues_the_executed_motion() -> None:
+    """Measured (issue 14's grid, highway 1600 veh/h/lane seed 6, ramp 1600 seed 25, ramp 2000 seed 29:
+    22.3, 19.7, 15.7 m/s3): while a plan's clock slows for a car coming alongside, the commanded motion
+    decelerates by v dr/dt, which the plan's state at the clock's rate (r v, r^2 a) does not hold; a replan
+    from that state started at about zero acceleration where the motion was at -1.5 to -1.9 m/s2. Here the
+    car passes alongside during the return of an abort and the resumed change, replanned every step: the
+    executed lateral jerk stays within the planner's 6 m/s3 (before: 7.99 m/s3 at the first replan after
+    the clock had slowed)."""
+    controller = pass_alongside("quintic", 8.0, 8.0, 0.1)
+    assert sum(row["replanned"] for row in controller.rows) > 20
+    assert np.max(np.abs(lateral_jerk(controller))) <= 6.0 + 1e-6
+
+
+@pytest.mark.parametrize(("gap_m", "faster_m_s"), [(8.0, 4.0), (12.0, 8.0), (16.0, 8.0)])
+def test_a_car_alongside_stops_the_lateral_motion_at_the_jerk_bound_and_is_never_touched(
+        gap_m: float, faster_m_s: float) -> None:
+    """The sideswipe check stopped the lateral motion in one step ("beside") when the plan's move at the
+    full rate came within LATERAL_CLEARANCE_M of a car alongside, although the clock was already slowing
+    for it and the stop's own next move kept the clearance (measured: ramp 1600 veh/h/lane seed 25, 0.345 m
+    to spare, 27.7 m/s3), and it judged the stop from the present motion while the plan, starting from
+    rest, accelerated towards the car (24.8 m/s3). With the searching planner and replans every 0.2 s, the
+    passing car was touched in every one of these cases and the jerk reached 128-135 m/s3; now the bodies
+    never overlap (asserted by pass_alongside) and the jerk stays within 6 m/s3."""
+    controller = pass_alongside("ttc-double-quintic", gap_m, faster_m_s, 0.2)
+    assert np.max(np.abs(lateral_jerk(controller))) <= 6.0 + 1e-6
+
+
+def test_the_simulated_lateral_stop_matches_its_recursion_and_covers_an_accelerating_ego() -> None:
+    """lateral_stop runs the recursion of _lateral_stop_rate: from rest nothing; from a constant 1 m/s
+    (moves of 0.1 m) the acceleration falls by j dt per step, so the first move is 0.1 - j dt^3 = 0.094 m;
+    an ego still accelerating sideways needs more distance than one at constant speed (and more than the
+    closed form 0.5 v 2 sqrt(v / j) / 0.7 at 1.3 m/s and +1.5 m/s2)."""
+    from cosim.control.controller import STOP_PROFILE_SHARE, lateral_stop
+    assert lateral_stop(0.0, 0.0, DT_S, 6.0) == (0.0, 0.0, 0.0)
+    _, steady_m, first = lateral_stop(0.1, 0.1, DT_S, 6.0)
+    assert first == pytest.approx(0.1 - 6.0 * DT_S ** 3)
+    _, accelerating_m, _ = lateral_stop(0.1, 0.1 - 1.5 * DT_S ** 2, DT_S, 6.0)
+    assert accelerating_m > steady_m
+    v = 1.3
+    closed_form = 0.5 * v * 2.0 * math.sqrt(v / 6.0) / STOP_PROFILE_SHARE
+    assert lateral_stop(v * DT_S, (v - 1.5 * DT_S) * DT_S, DT_S, 6.0)[1] > closed_form
+
+
 # --- measured dense-ramp runs -------------------------------------------------------------------------------
 
 @pytest.mark.sumo
