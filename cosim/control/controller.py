@@ -502,6 +502,10 @@ class EgoController:
             replanned, fallback = self._recentre(vehicle, neighbours, offset, now)
         speed = self._speed(vehicle, neighbours, lane_end, now, waiting=waiting_for is not None)
         slowest = min(vehicle.speed_m_s, speed)  # [m/s] of now and the coming step
+        # logged: the offset the plan asked for now, before its clock moves for the coming step (after it,
+        # d_at(now) lags that by the plan's lateral speed x dt x (1 - rate), which read as SUMO placing the
+        # ego up to 0.05 m beyond the commanded offset in creeping changes; SUMO executes it exactly)
+        asked_d = self._plan.d_at(now) if self._plan else 0.0
         if self._plan is not None and not replanned:
             self._advance_clock(vehicle, neighbours, now, dt, slowest)
         else:
@@ -524,7 +528,7 @@ class EgoController:
         fallback = fallback or self._fell_back
         if fallback:
             self.planner_fallbacks += 1
-        row = self._row(vehicle, now, offset, plan_d, replanned, fallback)
+        row = self._row(vehicle, now, offset, asked_d, replanned, fallback)
         self.rows.append(row)
         return row
 
