@@ -549,7 +549,8 @@ class EgoController:
           when it is beside (measured: a creeping change at 1 m/s sideways stopped in one step, 108 m/s3);
         * the rate rises by at most CLOCK_RATE_ACCEL_M_S2 x dt / (the plan's peak lateral speed) per step, so
           that leaving a hold adds at most that lateral acceleration (a rate jumping from 0.16 to 1 within
-          0.3 s as the ego drove off was a 1.3 m/s lateral speed in three steps).
+          0.3 s as the ego drove off was a 1.3 m/s lateral speed in three steps), and eases into rate 1
+          within the jerk budget the plan leaves (:meth:`_rate_ease_in`).
         A ``fresh`` plan (made this step from the executed lateral state, which carries the last rate) gets
         only the last three."""
         plan = self._plan
