@@ -62,7 +62,9 @@ LIMITS_AHEAD_MARGIN_M = 10.0  # [m] lanes ahead are looked at up to the braking 
 AT_END_ROOM_M = 2.0  # [m] closer than this to the exit point of an ending lane a change out runs from rest
 STANDSTILL_LATERAL_SPEED_M_S = 0.2  # [m/s] peak lateral speed of a change out of an ending lane at rest
 STOP_PROFILE_SHARE = 0.7  # [-] of the continuous-time jerk-limited stop's peak deceleration (_lateral_stop_rate)
+STOP_SIMULATION_STEPS = 200  # the simulated lateral stop (lateral_stop) gives up after this many steps
 SIDESWIPE_LOOKAHEAD_S = 0.5  # [s] a vehicle coming alongside this long after a lateral stop would end counts
+RATE_EASE_SHARE = 0.5  # [-] of j dt^3: how much the rise of a plan's clock rate may change per step near rate 1
 CLOCK_RATE_ACCEL_M_S2 = 0.5  # [m/s2] lateral acceleration a plan's clock may add per step as its rate rises
 LANE_END_CHANGE_MARGIN_M = 1.0  # [m] during a manoeuvre at a lane end the ego may drive to this short of it
 DURATION_STEP_S = 0.25  # [s] a bounded manoeuvre's duration grows in these steps until it keeps the bounds
@@ -77,6 +79,8 @@ LATERAL_CLEARANCE_M = 0.3  # [m] the lateral motion pauses rather than come clos
 FITTING_PLANNER = "quintic"  # the closed-form rest-to-rest quintic: exactly the requested duration
 ROOM_SHARE = 0.8  # [-] a change out of an ending lane plans to be inside the target lane within this share
 #                    of the room left
+JUNCTION_JERK_SHARE = 5.0 / 6.0  # [-] of j dt^3: a replan starts from the plan's state if its first move keeps
+#                                  the third difference within this (a plan at its bound j: 5/6 j dt^3)
 MIN_PLANNING_SPEED_M_S = 0.5  # [m/s] below this the ego does not start or replan a lateral manoeuvre (except
 #                               to leave a lane that ends: a stuck merger plans as if at this speed)
 
@@ -257,6 +261,29 @@ def exit_speed_cap(speed_m_s: float, room_m: float, inside_s: float, stop_decel_
     return min(room_m / inside_s, braking_cap)
 
 
+def lateral_stop(last_m: float, before_m: float, dt: float, jerk_m_s3: float) -> tuple[float, float, float]:
+    """(time [s], distance [m], first move [m]) of the lateral stop :meth:`EgoController._lateral_stop_rate`
+    makes after commanded moves ``last_m`` and ``before_m`` [m] (the latest first, positive towards the side
+    it moves to), step by step: the acceleration towards rest falls by at most ``jerk_m_s3`` dt per step to
+    at most STOP_PROFILE_SHARE x sqrt(2 j v). An ego still accelerating sideways covers more than the
+    closed-form estimate of :meth:`EgoController._sideswipe_risk` (half its speed times 2 sqrt(v / j) /
+    STOP_PROFILE_SHARE): at 1.3 m/s and +1.5 m/s2, 0.94 m against 0.86 m."""
+    last, before = max(last_m, 0.0), before_m
+    time_s = distance_m = 0.0
+    first = None
+    for _ in range(STOP_SIMULATION_STEPS):
+        if last <= 0.0:
+            break
+        speed = last / dt
+        towards = max((last - before) / dt ** 2 - jerk_m_s3 * dt,
+                      -STOP_PROFILE_SHARE * math.sqrt(2.0 * jerk_m_s3 * speed))
+        last, before = max(0.0, speed + towards * dt) * dt, last
+        first = last if first is None else first
+        time_s += dt
+        distance_m += last
+    return time_s, distance_m, 0.0 if first is None else first
+
+
 def check_times(start_s: float, end_s: float, step_s: float) -> np.ndarray:
     """The TTC check's sample times [s] (plan time) from ``start_s`` to ``end_s`` in steps of ``step_s``."""
     return np.arange(start_s, end_s + 0.5 * step_s, step_s)
@@ -372,6 +399,7 @@ class EgoController:
         self._free_accel_m_s2 = 0.0  # [m/s2] the IDM acceleration without gap alignment, this step
         self._longitudinal_now = parameters.longitudinal  # the speed controller's parameters this step
         self._clock_rate = 1.0  # [-] rate of the plan's clock in the last step (_advance_clock)
+        self._rate_rise = 0.0  # [-] the change of that rate in the last step
         self._moves = (0.0, 0.0)  # [m] the lateral moves commanded in the last two steps, the latest first
         self._fell_back = False
         self._ego_ceiling_m_s = math.inf  # [m/s] the fastest the ego will drive over a plan, this step
@@ -472,6 +500,10 @@ class EgoController:
             replanned, fallback = self._recentre(vehicle, neighbours, offset, now)
         speed = self._speed(vehicle, neighbours, lane_end, now, waiting=waiting_for is not None)
         slowest = min(vehicle.speed_m_s, speed)  # [m/s] of now and the coming step
+        # logged: the offset the plan asked for now, before its clock moves for the coming step (after it,
+        # d_at(now) lags that by the plan's lateral speed x dt x (1 - rate), which read as SUMO placing the
+        # ego up to 0.05 m beyond the commanded offset in creeping changes; SUMO executes it exactly)
+        asked_d = self._plan.d_at(now) if self._plan else 0.0
         if self._plan is not None and not replanned:
             self._advance_clock(vehicle, neighbours, now, dt, slowest)
         else:
@@ -494,7 +526,7 @@ class EgoController:
         fallback = fallback or self._fell_back
         if fallback:
             self.planner_fallbacks += 1
-        row = self._row(vehicle, now, offset, plan_d, replanned, fallback)
+        row = self._row(vehicle, now, offset, asked_d, replanned, fallback)
         self.rows.append(row)
         return row
 
@@ -515,7 +547,8 @@ class EgoController:
           when it is beside (measured: a creeping change at 1 m/s sideways stopped in one step, 108 m/s3);
         * the rate rises by at most CLOCK_RATE_ACCEL_M_S2 x dt / (the plan's peak lateral speed) per step, so
           that leaving a hold adds at most that lateral acceleration (a rate jumping from 0.16 to 1 within
-          0.3 s as the ego drove off was a 1.3 m/s lateral speed in three steps).
+          0.3 s as the ego drove off was a 1.3 m/s lateral speed in three steps), and eases into rate 1
+          within the jerk budget the plan leaves (:meth:`_rate_ease_in`).
         A ``fresh`` plan (made this step from the executed lateral state, which carries the last rate) gets
         only the last three."""
         plan = self._plan
@@ -525,13 +558,15 @@ class EgoController:
             rate, holding = max(slowest, 0.0) / CREEP_SPEED_M_S, True
             if not plan.aborting and plan.exit_by_m - vehicle.distance_m < AT_END_ROOM_M:
                 rate, holding = max(rate, plan.standstill_rate), False
-        risk = self._sideswipe_risk(vehicle, neighbours, now, dt)
+        rate = min(rate, self._clock_rate + CLOCK_RATE_ACCEL_M_S2 * dt / max(plan.peak_lateral_speed, 1e-6))
+        if rate > self._clock_rate:
+            rate = min(rate, self._clock_rate + self._rate_ease_in(plan, now, dt))
+        risk = self._sideswipe_risk(vehicle, neighbours, now, dt, rate)
         if risk == "beside":
             rate, holding = 0.0, True
         elif risk == "coming":
             rate = min(rate, self._lateral_stop_rate(plan, now, dt))
             holding = holding or rate <= 0.0
-        rate = min(rate, self._clock_rate + CLOCK_RATE_ACCEL_M_S2 * dt / max(plan.peak_lateral_speed, 1e-6))
         if risk != "beside" and (rate < 1.0 or self._clock_rate < 1.0):
             # a stop for a car beside may be abrupt; every other change of rate is smooth (at rate 1
             # throughout the plan is followed as planned, its own jerk bounded by the planner)
@@ -539,7 +574,28 @@ class EgoController:
         if holding:
             self.state = "hold"
         plan.start_time_s += dt * (1.0 - rate)
+        self._rate_rise = rate - self._clock_rate
         self._clock_rate = rate
+
+    def _rate_ease_in(self, plan: ActivePlan, now: float, dt: float) -> float:
+        """Largest rise [-] of the clock's rate this step: the last rise plus at most b, and no more than lets
+        the rate reach 1 with its rise falling by at most b per step (n rises b, 2b, .. cover about
+        rise^2 / (2b) + rise / 2). b is the change of rise that moves the ego by RATE_EASE_SHARE of the jerk
+        budget the plan leaves at the present rate r, (j - r^3 |plan jerk|) dt^3, at the plan's lateral speed
+        v (j: the planner's jerk bound). A rising rate adds the lateral acceleration v dr/dt; arriving at rate 1, where it cannot rise
+        further, at full rise took that acceleration away in one step, on top of the plan's own jerk
+        (measured: a clock recovering from a stop for a car coming alongside rose 0.943 -> 0.970 -> 0.996 ->
+        1 while the plan ran at -6 m/s3: 9.1 m/s3). Where the plan uses all of j the rate stays as it is (a
+        constant rate is as smooth as the plan)."""
+        t = now - plan.start_time_s
+        speed = abs(float(plan.trajectory.d(t, 1)))
+        if speed < 1e-6:
+            return 1.0
+        jerk = self.parameters.planner.max_lat_jerk_m_s3
+        budget = max(jerk - self._clock_rate ** 3 * abs(float(plan.trajectory.d(t, 3))), 0.0)
+        b = RATE_EASE_SHARE * budget * dt ** 2 / speed
+        room = max(1.0 - self._clock_rate, 0.0)
+        return min(max(self._rate_rise, 0.0) + b, -0.5 * b + math.sqrt(0.25 * b * b + 2.0 * b * room))
 
     def _plan_move(self, plan: ActivePlan, now: float, dt: float, rate: float) -> float:
         """[m] the lateral move of the coming step at clock ``rate`` (before the clock is moved)."""
@@ -722,21 +778,30 @@ class EgoController:
         return obstacle.s < 0.0 and abs(obstacle.d - ego.d) < 0.5 * (obstacle.width + ego.width)
 
     def _sideswipe_risk(self, vehicle: VehicleState, neighbours: tuple[NeighbourState, ...], now: float,
-                        dt: float) -> str | None:
-        """``"beside"`` when the plan's next lateral move brings the ego within ``LATERAL_CLEARANCE_M`` [m]
-        of a vehicle alongside (longitudinal overlap of the bodies) on the side it moves to; ``"coming"`` when
-        a vehicle on that side is alongside, or will be within the time a jerk-limited lateral stop takes
-        plus ``SIDESWIPE_LOOKAHEAD_S`` (both at their present speeds) while the ego is not yet in its band,
-        closer than that clearance plus the stop's lateral distance; else None."""
+                        dt: float, rate: float = 1.0) -> str | None:
+        """``"beside"`` when even the next move of a jerk-limited lateral stop (:func:`lateral_stop`, at most
+        the plan's move at the clock ``rate`` [-] chosen so far) brings the ego within ``LATERAL_CLEARANCE_M`` [m] of a vehicle alongside
+        (longitudinal overlap of the bodies) on the side it moves to (measured: judged on the plan's own
+        move at the full rate, a creeping change whose clock had slowed to 0.6 for that car was stopped in
+        one step with 0.345 m to spare, 27.7 m/s3); ``"coming"`` when a vehicle on that side is alongside,
+        or will be within the time such a stop takes plus ``SIDESWIPE_LOOKAHEAD_S`` (both at their present
+        speeds) while the ego is not yet in its band, closer than that clearance plus the stop's lateral
+        distance (the larger of the closed form and :func:`lateral_stop`); else None."""
         plan = self._plan
         assert plan is not None
-        move = self._plan_move(plan, now, dt, 1.0)
+        move = self._plan_move(plan, now, dt, rate)  # at the clock's rate so far (at most 1)
         if abs(move) < 1e-9:
             return None
+        along, jerk = math.copysign(1.0, move), self.parameters.planner.max_lat_jerk_m_s3
         lateral_speed = abs(self._moves[0]) / dt
-        jerk = self.parameters.planner.max_lat_jerk_m_s3
         stop_s = 2.0 * math.sqrt(lateral_speed / jerk) / STOP_PROFILE_SHARE
-        stop_m = 0.5 * lateral_speed * stop_s + abs(move)
+        stop_m = 0.5 * lateral_speed * stop_s
+        # the stop starting now, from the commanded motion (at rest: none, as the closed form): its time and
+        # its first move (never more than the plan's); and the stop after the coming move, whose distance
+        # the lateral motion needs if it goes on this step (from rest the plan accelerates towards the car)
+        simulated_s, _, first = lateral_stop(along * self._moves[0], along * self._moves[1], dt, jerk)
+        stop_s, stopping = max(stop_s, simulated_s), min(abs(move), first)
+        stop_m = abs(move) + max(stop_m, lateral_stop(abs(move), along * self._moves[0], dt, jerk)[1])
         horizon = stop_s + SIDESWIPE_LOOKAHEAD_S
         risk = None
         for n in neighbours:
@@ -746,7 +811,7 @@ class EgoController:
             clearance = abs(rel_d) - 0.5 * (vehicle.width_m + width)
             half = 0.5 * (vehicle.length_m + length)
             if abs(n.rel_s_m) < half:
-                if clearance - abs(move) < LATERAL_CLEARANCE_M:
+                if clearance - stopping < LATERAL_CLEARANCE_M:
                     return "beside"
                 if clearance - stop_m < LATERAL_CLEARANCE_M:
                     risk = "coming"
@@ -988,14 +1053,36 @@ class EgoController:
         return True, False
 
     def _lateral_state(self, vehicle: VehicleState, now: float) -> tuple[float, float]:
-        """(lateral speed [m/s], lateral acceleration [m/s2]) the ego executes now: the plan's, scaled by the
-        rate its clock ran at in the last step (:meth:`_advance_clock`)."""
+        """(lateral speed [m/s], lateral acceleration [m/s2]) the ego executes now, for a plan made now.
+
+        The plan's state at the rate r its clock ran at in the last step (r v, r^2 a) where the first move a
+        plan from it makes continues the commanded moves within JUNCTION_JERK_SHARE of the planner's jerk
+        bound j (third difference of the positions, the new plan's own jerk not counted: it adds at most
+        j dt^3 / 6); always so while the clock runs at a constant rate (the time-scaled plan is as smooth as
+        the plan). Where the rate changed, r^2 a misses the clock's own change, v dr/dt, which is all of the
+        deceleration while the clock slows for a car coming alongside (measured: replans from r^2 a started
+        at +0.1-0.7 m/s2 where the commanded motion was at -1.5 to -1.9 m/s2, 15.7-22.3 m/s3): then the
+        state of the quadratic through the last three commanded positions (a = (last move - the one before)
+        / dt^2, speed = last move / dt + a dt / 2), from which the junction's third difference is the new
+        plan's own jerk times dt^3 / 6. Its acceleration is kept within the planner's bound and its speed
+        never points against the last move (after an abrupt stop for a car beside the quadratic would
+        extrapolate backwards)."""
         plan = self._plan
         if plan is None:
             return vehicle.lateral_speed_m_s, 0.0
-        rate = self._clock_rate
+        rate, dt = self._clock_rate, self.kernel.step_length_s
         speed, acceleration = plan.lateral_state_at(now)
-        return rate * speed, rate * rate * acceleration
+        speed, acceleration = rate * speed, rate * rate * acceleration
+        last, before = self._moves
+        junction = speed * dt + 0.5 * acceleration * dt ** 2 - (2.0 * last - before)
+        if abs(junction) <= JUNCTION_JERK_SHARE * self.parameters.planner.max_lat_jerk_m_s3 * dt ** 3:
+            return speed, acceleration
+        bound = self.parameters.planner.max_lat_acc_m_s2
+        acceleration = min(max((last - before) / dt ** 2, -bound), bound)
+        speed = last / dt + 0.5 * acceleration * dt
+        if speed * last <= 0.0:
+            speed = last / dt
+        return speed, acceleration
 
     def _room_limited(self, duration_s: float, lateral_distance_m: float, speed_m_s: float,
                       lane_end_m: float) -> float:
