@@ -40,7 +40,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from cosim.control.gaps import GapChoice, GapParameters, alignment_acceleration, choose_gap, follower_braking
-from cosim.control.longitudinal import (LongitudinalParameters, follow_rollout, idm_acceleration, leaders,
+from cosim.control.longitudinal import (HeadwayRelaxation, LongitudinalParameters, follow_rollout, idm_acceleration, leaders,
                                         next_speed)
 from cosim.control.mission import LaneMission, Mission, route_lane
 from cosim.control.perception import AccelerationFilter, footprint, perceive, usable
@@ -398,6 +398,7 @@ class EgoController:
         self._respecting = False
         self._free_accel_m_s2 = 0.0  # [m/s2] the IDM acceleration without gap alignment, this step
         self._longitudinal_now = parameters.longitudinal  # the speed controller's parameters this step
+        self._relaxation = HeadwayRelaxation()            # its desired headway after a closer leader appears
         self._clock_rate = 1.0  # [-] rate of the plan's clock in the last step (_advance_clock)
         self._rate_rise = 0.0  # [-] the change of that rate in the last step
         self._moves = (0.0, 0.0)  # [m] the lateral moves commanded in the last two steps, the latest first
@@ -447,12 +448,15 @@ class EgoController:
         self.last_neighbours = sensed
         self._accelerations = self._acceleration_filter.update(neighbours, dt)
         longitudinal = self._longitudinal(vehicle)
-        self._longitudinal_now = longitudinal
-        self._free_accel_m_s2 = idm_acceleration(vehicle.speed_m_s, leaders(
+        step_leaders = leaders(
             neighbours, vehicle.length_m, vehicle.width_m, longitudinal.lateral_margin_m,
             merge_horizon_s=longitudinal.merge_horizon_s, ego_lateral_speed_m_s=vehicle.lateral_speed_m_s,
             ego_lateral_shift_m=self._planned_shift(now, longitudinal.merge_horizon_s),
-            ego_speed_m_s=vehicle.speed_m_s), longitudinal)
+            ego_speed_m_s=vehicle.speed_m_s)
+        longitudinal = self._relaxation.update(longitudinal, vehicle.speed_m_s, [
+            (leader[0], leader[1]) for leader in step_leaders if not getattr(leader, "merging", False)], dt)
+        self._longitudinal_now = longitudinal
+        self._free_accel_m_s2 = idm_acceleration(vehicle.speed_m_s, step_leaders, longitudinal)
         replanned = fallback = False
         self._fell_back = False  # set by _plan_to when the fitting planner stood in for a failed plan
         lane_ends = kernel.lane_ends(ego_id)

@@ -25,7 +25,7 @@ ego vType (``routes/vtypes.add.xml``: ``ego_sumo`` accel 3.0 m/s2), so the two e
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import NamedTuple, Sequence
 
 import numpy as np
@@ -57,6 +57,11 @@ class LongitudinalParameters:
                                          # constant-acceleration heuristic's value the IDM is blended with it,
                                          # so a leader that cuts in close but pulls away is not braked for as
                                          # for a standing car; 0: the IDM alone
+    relaxation_min_headway_s: float = 0.5  # [s] after a closer leader appears (a lane change, a cut-in) the
+                                         # desired time headway starts at the ego's headway to it, at least
+                                         # this (:class:`HeadwayRelaxation`) ...
+    relaxation_time_s: float = 10.0      # [s] ... and returns to time_headway_s over this time from that
+                                         # least value (0: no relaxation, T at once)
 
     def __post_init__(self) -> None:
         if not (self.desired_speed_m_s > 0 and not math.isnan(self.desired_speed_m_s)):
@@ -66,7 +71,8 @@ class LongitudinalParameters:
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive finite number, got {value!r}")
-        for name in ("min_gap_m", "lateral_margin_m", "lane_end_margin_m", "merge_horizon_s"):
+        for name in ("min_gap_m", "lateral_margin_m", "lane_end_margin_m", "merge_horizon_s",
+                     "relaxation_min_headway_s", "relaxation_time_s"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
@@ -117,6 +123,52 @@ def leaders(neighbours: Sequence[NeighbourState], ego_length_m: float, ego_width
                 gap += (float(n.rel_vs_m_s) - ego_speed_m_s) * enters_s
             found.append(Leader(gap, float(n.rel_vs_m_s), float(n.accel_m_s2), merging=True))
     return found
+
+
+JUMP_M = 1.0  # [m] a leader's gap this much shorter than the last step's nearest leader's allows is a new one
+
+
+class HeadwayRelaxation:
+    """The speed controller's desired time headway after a closer leader appears: the relaxation of lane
+    changing (Schakel, Knoop & van Arem 2012, LMRS, Transportation Research Record 2316; Keane & Gao 2021,
+    arXiv:1904.08395). Without it the ACC, finding itself at 0.6 s behind the leader of the gap it merged
+    into, brakes at up to b to reopen 1.5 s at once, and the new follower, closing in, brakes hard
+    (measured on the highway at 800-2000 veh/h/lane: most of the hard brakes the ego caused).
+
+    A leader is *new* when the nearest leader's bumper gap is more than :data:`JUMP_M` shorter than the last
+    step's nearest leader's allows (its gap less its closing speed times the step), or when there was none.
+    The desired headway then drops to the ego's headway to it, gap / speed, within
+    [``relaxation_min_headway_s``, ``time_headway_s``], and rises again at (T - T_min) / ``relaxation_time_s``
+    per second until it is T. It never drops otherwise, so the ego still follows its leaders as the ACC does."""
+
+    def __init__(self) -> None:
+        self.headway_s: float | None = None   # [s] None: T (nothing to relax)
+        self._last_gap_m = math.inf
+
+    def update(self, parameters: LongitudinalParameters, speed_m_s: float, gaps: Sequence[tuple[float, float]],
+               step_s: float) -> LongitudinalParameters:
+        """The parameters to drive with this step, given this step's leaders that overlap the ego now (not
+        those predicted to merge) as (gap [m], speed [m/s])."""
+        target, least = parameters.time_headway_s, min(parameters.relaxation_min_headway_s, parameters.time_headway_s)
+        if parameters.relaxation_time_s <= 0.0:
+            return parameters
+        if self.headway_s is not None:
+            self.headway_s += (target - least) / parameters.relaxation_time_s * step_s
+            if self.headway_s >= target:
+                self.headway_s = None
+        nearest = min(gaps, key=lambda g: g[0], default=None)
+        if nearest is not None and speed_m_s > 0.0:
+            gap, leader_speed = nearest[0], nearest[1]
+            allowed = self._last_gap_m - max(speed_m_s - leader_speed, 0.0) * step_s - JUMP_M
+            if gap < allowed:
+                current = target if self.headway_s is None else self.headway_s
+                self.headway_s = min(current, max(least, gap / speed_m_s))
+                if self.headway_s >= target:
+                    self.headway_s = None
+        self._last_gap_m = nearest[0] if nearest is not None else math.inf
+        if self.headway_s is None:
+            return parameters
+        return replace(parameters, time_headway_s=self.headway_s)
 
 
 def _free_acceleration(v: float, p: LongitudinalParameters) -> float:
