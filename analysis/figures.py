@@ -345,7 +345,7 @@ def _boxes_by_density(
 
 
 def gap_figure(runs: pd.DataFrame, colours: dict[str, str]) -> Figure:
-    """Distribution of the per-run minimum gap per planner and density (< 0: lane-frame extents overlap)."""
+    """Distribution of the per-run minimum gap per planner and density (< 0: the outlines overlap)."""
     ok = runs[runs["status"] == STATUS_OK]
     figure, (axis,) = _grid(1, "Per-run minimum gap to a laterally overlapping vehicle")
     values, proxies = _boxes_by_density(axis, ok, "min_gap_m", colours)

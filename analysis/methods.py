@@ -9,18 +9,46 @@ from pathlib import Path
 import pandas as pd
 
 from .adequacy import ABSOLUTE_PRECISION
+from .load import STATUS_OK
 from .measures import TTC_CAP_S, axis_label
 
 MEASURES_DOC = "docs/measures.md"  # measure definitions (relative to the repository root)
 
 WHY_TTC_ZERO = (
-    "A minimum TTC of 0 s or a negative minimum gap does not mean a crash (collisions are counted "
-    "separately, by SUMO). TTC and gap are computed in the ego's lane frame from the vehicles' centres "
-    "± half their width. A car merging diagonally beside a stopped or slow ego has a lane-frame extent "
-    "that overlaps the ego's before the bodies touch, so its bumper gap is ≤ 0 and its car-following "
-    "TTC 0 while the two cars are side by side. Read such runs in the failures table or replay them "
-    "with cosim animate."
+    "Gap and TTC are taken between the vehicles' true outlines (rectangles turned with the body, as SUMO "
+    "turns a car that moves sideways), the same outlines that count collisions (with SUMO's own reports). "
+    "So a minimum TTC of 0 s or a negative minimum gap appears only where two outlines overlapped, i.e. "
+    "in a run with a collision counted (a gap of exactly 0, outlines touching along an edge, gives TTC 0 "
+    "without one). Earlier versions measured in the lane frame from the centres ± half the width, which "
+    "gave TTC 0 and negative gaps without contact (a car merging diagonally beside a stopped ego)."
 )
+
+
+def contact_note(runs: pd.DataFrame) -> str:
+    """:data:`WHY_TTC_ZERO` plus what these runs show: how many ok runs have a minimum TTC of 0 or a
+    minimum gap <= 0, and how many of those have no collision counted (then their summaries were made
+    by other measure code, or the outlines only touched), each named by planner, density and seed."""
+    needed = {"min_ttc_s", "min_gap_m", "collisions", "status"}
+    if not needed <= set(runs.columns):
+        return WHY_TTC_ZERO
+    ok = runs[runs["status"] == STATUS_OK]
+    ttc = pd.to_numeric(ok["min_ttc_s"], errors="coerce")
+    gap = pd.to_numeric(ok["min_gap_m"], errors="coerce")
+    contact = ok[(ttc <= 0.0) | (gap <= 0.0)]
+    if contact.empty:
+        return WHY_TTC_ZERO + " In these runs neither appears."
+    without = contact[~(pd.to_numeric(contact["collisions"], errors="coerce") > 0)]
+    verb = "has" if len(contact) == 1 else "have"
+    text = (f"{WHY_TTC_ZERO} In these runs: {len(contact)} of {len(ok)} ok runs {verb} a minimum TTC of 0 s "
+            f"or a minimum gap ≤ 0")
+    if without.empty:
+        return text + (", with a collision counted." if len(contact) == 1 else ", every one with a collision counted.")
+    named = "; ".join(f"{r.scenario} {r.planner} {r.density_veh_h_lane:g} veh/h/lane seed {r.seed}"
+                      for r in without.head(5).itertuples())
+    more = f" and {len(without) - 5} more" if len(without) > 5 else ""
+    return (text + f", {len(without)} of them without a collision ({named}{more}): outlines that only "
+            f"touched, or summaries made by older measure code (cosim sweep EXPERIMENT --resummarise "
+            f"recomputes them from the stored logs).")
 
 
 def measures_doc_link() -> str:
@@ -91,7 +119,7 @@ def methods_html(runs: pd.DataFrame, baseline: str, confidence_level: float, n_r
         f"The detailed cell statistics add BCa bootstrap intervals ({n_resamples} resamples, fixed seed, so the "
         f"same data give the same interval)."
     )
-    return _paragraphs(simulated, measures, statistics, correction, adequacy, bootstrap, WHY_TTC_ZERO)
+    return _paragraphs(simulated, measures, statistics, correction, adequacy, bootstrap, contact_note(runs))
 
 
 FIGURE_CAPTIONS: dict[str, str] = {
@@ -103,9 +131,20 @@ FIGURE_CAPTIONS: dict[str, str] = {
     "TTC exposure vs demand": "Left: share of runs with any time below TTC 3 s (95 % Wilson interval). Right: "
     "mean TET@3s over the exposed runs (points: individual runs).",
     "ECDF of minimum TTC": f"Cumulative share of runs whose minimum TTC is at most x, per density; runs with no "
-    f"conflict or a minimum of {TTC_CAP_S:g} s or more are drawn at {TTC_CAP_S:g} s. " + WHY_TTC_ZERO,
-    "Minimum gap": "Per-run minimum bumper-to-bumper gap to a laterally overlapping vehicle, per density "
-    "(below 0: the lane-frame extents overlap, see the note under the TTC ECDF).",
+    f"conflict or a minimum of {TTC_CAP_S:g} s or more are drawn at {TTC_CAP_S:g} s.",
+    "Minimum gap": "Per-run minimum gap to a laterally overlapping vehicle (the distance the follower can "
+    "move along its heading before its outline touches the other's), per density (below 0: the outlines "
+    "overlap).",
     "Comfort per planner": "Peak and RMS lateral jerk and peak lateral acceleration of the executed ego path, "
     "per density; every run is a point, the box the quartiles.",
 }
+
+
+CONTACT_NOTE_FIGURES = ("ECDF of minimum TTC", "Minimum gap")  # captions that carry contact_note
+
+
+def figure_caption(title: str, runs: pd.DataFrame) -> str:
+    """The caption of the figure ``title`` drawn from ``runs`` (one scenario's): :data:`FIGURE_CAPTIONS`,
+    and for the TTC and gap figures :func:`contact_note` of those runs."""
+    caption = FIGURE_CAPTIONS.get(title, "")
+    return f"{caption} {contact_note(runs)}" if title in CONTACT_NOTE_FIGURES else caption

@@ -33,7 +33,7 @@ from .findings import findings
 from .headline import headline
 from .load import load_results, require_measures, require_planner
 from .measures import DEFAULT_MEASURES, axis_label
-from .methods import FIGURE_CAPTIONS, methods_html
+from .methods import figure_caption, methods_html
 from .outcome import outcome_table
 from .paired import paired_comparisons
 from .stats import SummaryOptions, summarize_cells
@@ -90,7 +90,7 @@ def _figures_html(cells: pd.DataFrame, runs: pd.DataFrame, results_dir: Path,
         scenario_runs = runs[runs["scenario"] == scenario]
         lanes = figures.detector_lanes(results_dir, scenario_runs)
         for title, figure in figures.scenario_figures(scenario_cells, scenario_runs, colours, lanes).items():
-            caption = html.escape(FIGURE_CAPTIONS.get(title, ""))
+            caption = html.escape(figure_caption(title, scenario_runs))
             parts.append(f"<figure><h4>{html.escape(title)}</h4>{_image(title, figure)}<figcaption>{caption}"
                          f"</figcaption></figure>")
         example = traces.scenario_example(results_dir, scenario_runs, colours)

@@ -27,8 +27,8 @@ Only the per-step tables of those runs are read (``runs/<key>/ego_steps.parquet`
   an ablation with another T_safe shows its own line (one line per distinct value, labelled with the runs
   that have it when they differ); runs without a readable ``resolved.json`` get no T_safe line and the
   caption says so.
-* Per-step minimum bumper-to-bumper gap to a laterally overlapping neighbour [m]; breaks in the line are
-  steps without such a neighbour.
+* Per-step minimum gap to a laterally overlapping neighbour, between the outlines (docs/measures.md) [m];
+  breaks in the line are steps without such a neighbour.
 
 Lines of several planners that coincide (e.g. before the ego's first manoeuvre) are drawn thick under thin
 so that all stay visible.

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import re
+from html import escape as html_escape
 from pathlib import Path
 
 import numpy as np
@@ -278,3 +279,31 @@ def test_a_report_written_into_the_results_folder_leaves_its_tables_untouched(tm
         assert (results_dir / name).read_bytes() == content, name
     assert (results_dir / "report_tables" / "summary.csv").is_file()
     assert (results_dir / "report_tables" / "outcome.csv").is_file()
+
+
+def test_the_ttc_and_gap_captions_count_contact_runs_and_name_those_without_a_collision(tmp_path: Path) -> None:
+    """Issue 15: next to the figures, why a minimum TTC of 0 or a negative gap appears (outlines that
+    overlapped, so a collision is counted) and which runs of the report have one without a collision."""
+    from analysis.methods import contact_note
+
+    runs = synthetic_runs(SPEC)
+    ok = runs.index[runs["status"] == "ok"]
+    with_collision, without = ok[0], ok[1]
+    runs.loc[with_collision, ["min_ttc_s", "min_gap_m", "collisions"]] = [0.0, -1.2, 1.0]
+    runs.loc[without, ["min_ttc_s", "min_gap_m", "collisions"]] = [0.0, 0.4, 0.0]
+    named = runs.loc[without]
+    name = f"{named['scenario']} {named['planner']} {named['density_veh_h_lane']:g} veh/h/lane seed {named['seed']}"
+    note = contact_note(runs)
+    assert f"2 of {len(ok)} ok runs" in note and "1 of them without a collision" in note and name in note
+    assert "1 of " in contact_note(runs.drop(index=without)) and "has a minimum TTC of 0 s or a minimum gap ≤ 0, with a collision counted" in contact_note(runs.drop(index=without))
+    assert "neither appears" in contact_note(runs.drop(index=[with_collision, without]))
+
+    results_dir = tmp_path / "results"
+    results_dir.mkdir()
+    runs.to_csv(results_dir / "summary.csv", index=False)
+    page = build_report(results_dir, tmp_path / "report.html", "quintic", MEASURES, OPTIONS).read_text("utf-8")
+    captions = re.findall(r"<h4>(ECDF of minimum TTC|Minimum gap)</h4><img[^>]*><figcaption>(.*?)</figcaption>", page)
+    assert [title for title, _ in captions] == ["ECDF of minimum TTC", "Minimum gap"]
+    for _, caption in captions:
+        assert "outlines" in caption and html_escape(name) in caption
+    assert "lane frame from the vehicles" not in page  # the old explanation no longer applies
