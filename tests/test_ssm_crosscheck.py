@@ -33,13 +33,15 @@ outline reaches across: the lane-changing ego turned by ~5 deg (issue 15's highw
 turned into the ego's lane. Checked: every such row has a body turned by more than 0.5 deg from its lane,
 or centres closer than the half-width sum (sublane positions overlapping across a lane line).
 
-Crossing and merging encounters (types 5-11, 20). SSM estimates conflict entry times along both routes
+Crossing and merging encounters (types 5-17, 20). SSM estimates conflict entry times along both routes
 to a conflict point; ours measures crossing traffic by TTC_2D (constant headings) and PET, and never by
 car-following TTC. Checked: SSM's crossing rows are all pairs whose headings differ by 30 deg or more
 (so ours gives them no car-following TTC: issue 15's oncoming car scored as car following cannot
-recur). Reported: SSM merging rows with a finite TTC where ours has none (SSM extrapolates along the
-route through the junction; a straight-line TTC_2D does not), and our PETs beside SSM's (SSM writes PET
-only when both vehicles have passed the conflict area while the encounter is tracked).
+recur), and in a crossing's phases (12-17) neither gives a TTC. PETs: on intersection runs whose left
+turn crosses oncoming traffic, every PET of ours has an SSM PET for the same foe and each SSM PET within
+our horizon has ours, within 0.6 s (``test_crossing_pets_agree_with_ssm`` says why they differ).
+Reported: SSM merging rows with a finite TTC where ours has none (SSM extrapolates along the route
+through the junction; a straight-line TTC_2D does not).
 """
 
 from __future__ import annotations
@@ -58,8 +60,8 @@ from cosim.experiment.scenario import load_scenario
 from cosim.experiment.store import EGO_STEPS_FILE, NEIGHBOUR_STEPS_FILE
 from cosim.measures.encroachment import post_encroachment
 from cosim.measures.pairwise import pairwise_measures
-from cosim.measures.ssm import (ENCOUNTER_FOLLOWING_FOLLOWER, ENCOUNTER_FOLLOWING_LEADER, SSM_STEP_COLUMNS,
-                                SSM_TIME_OFFSET_STEPS, read_ssm_steps)
+from cosim.measures.ssm import (ENCOUNTER_FOLLOWING_FOLLOWER, ENCOUNTER_FOLLOWING_LEADER, SSM_PET_COLUMNS,
+                                SSM_STEP_COLUMNS, SSM_TIME_OFFSET_STEPS, read_ssm_pets, read_ssm_steps)
 from cosim.sumo.netbuild import net_file
 
 STEP_LENGTH_S = 0.1           # [s] step of the bundled scenarios
@@ -91,6 +93,16 @@ CROSSING_RUN = ("intersection", "ttc-double-quintic", 1, 140.0)
 ENCOUNTER_ADJACENT = 4
 ENCOUNTERS_MERGING = (5, 6, 7, 8)
 ENCOUNTERS_CROSSING = (9, 10, 11, 20)  # crossing, crossing leader / follower, oncoming
+ENCOUNTERS_CONFLICT_AREA = (12, 13, 14, 15, 16, 17)  # a crossing's phases: ego / foe / both entered, left
+# intersection runs (scenario, planner, density [veh/h/lane], seed, duration [s]) whose left turn crosses
+# oncoming traffic close enough for SSM to write PETs (measured: 6 PETs of 0.83-5.20 s), besides CROSSING_RUN's
+PET_RUNS = (("intersection", "ttc-double-quintic", 800.0, 1, 140.0),
+            ("intersection", "ttc-double-quintic", 800.0, 2, 140.0),
+            ("intersection", "sumo", 800.0, 1, 140.0),
+            ("intersection", "ttc-double-quintic", 1600.0, 3, 140.0))
+PET_TOLERANCE_S = 0.6  # [s] |our PET - SSM's| (measured at most 0.53 s; see test_crossing_pets_agree_with_ssm)
+MIN_PETS_COMPARED = 6
+PET_HORIZON_S = 5.0  # [s] cosim.measures.encroachment.PET_HORIZON_S: ours ends there
 
 
 # --- the parser, on hand-written files --------------------------------------------------------------------
@@ -162,6 +174,22 @@ def test_parser_rejects_malformed_files_naming_file_and_element(tmp_path: Path, 
 def test_parser_names_a_missing_file(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="not found"):
         read_ssm_steps(tmp_path / "absent.xml")
+    with pytest.raises(InputError, match="not found"):
+        read_ssm_pets(tmp_path / "absent.xml")
+
+
+def test_pet_parser_reads_the_conflicts_with_a_pet(tmp_path: Path) -> None:
+    text = _SSM_TEXT.replace('<DRACSpan values="0.05 NA NA"/>', '<DRACSpan values="0.05 NA NA"/>\n'
+                             '        <PET time="NA" position="NA" type="NA" value="NA" speed="NA"/>')
+    text = text.replace('<TTCSpan values="4.25"/>', '<TTCSpan values="4.25"/>\n'
+                        '        <PET time="2.0699" position="1.0,2.0" type="17" value="3.6717" speed="12.3"/>')
+    table = read_ssm_pets(_write(tmp_path, text))
+    assert tuple(table.columns) == SSM_PET_COLUMNS and len(table) == 1
+    assert table.iloc[0].to_dict() == {"ego_id": "ego", "foe_id": "b", "pet_s": 3.6717, "time_s": 2.0699,
+                                       "encounter_type": 17}
+    assert read_ssm_pets(_write(tmp_path, _SSM_TEXT)).empty
+    with pytest.raises(InputError, match="PET"):
+        read_ssm_pets(_write(tmp_path, text.replace('value="3.6717"', 'value="x"')))
 
 
 # --- the cross-check on closed-loop runs ------------------------------------------------------------------
@@ -402,3 +430,79 @@ def test_crossing_encounters_are_not_car_following(run_dirs) -> None:
                       for r in pets.itertuples()))
     assert len(pets) > 0 and set(pets["vehicle_id"]) <= set(neighbours["vehicle_id"])
     assert set(pets.loc[pets["pet_s"] < 5.0, "vehicle_id"]) <= ssm_foes, "a PET conflict SSM never saw"
+
+
+def _our_pets(run_dir: Path) -> pd.DataFrame:
+    ego, neighbours = (pd.read_parquet(run_dir / name) for name in (EGO_STEPS_FILE, NEIGHBOUR_STEPS_FILE))
+    ego = ego.sort_values("time_s")
+    return post_encroachment(np.rint(ego["time_s"] / STEP_LENGTH_S).astype(int).to_numpy(),
+                             {k: ego[k].to_numpy(float) for k in PET_KEYS},
+                             np.rint(neighbours["time_s"] / STEP_LENGTH_S).astype(int).to_numpy(),
+                             neighbours["vehicle_id"].to_numpy(),
+                             {k: neighbours[k].to_numpy(float) for k in PET_KEYS}, step_length_s=STEP_LENGTH_S)
+
+
+@pytest.fixture(scope="module")
+def pet_run_dirs(tmp_path_factory: pytest.TempPathFactory, run_dirs) -> dict[tuple, Path]:
+    root = tmp_path_factory.mktemp("ssm_pet_runs")
+    folders = {(CROSSING_RUN[0], CROSSING_RUN[1], None, CROSSING_RUN[2], CROSSING_RUN[3]): run_dirs[CROSSING_RUN]}
+    for scenario, planner, density, seed, duration in PET_RUNS:
+        out = root / f"{scenario}-{planner}-{density:g}-{seed}"
+        summary = run(RunSpec(scenario, planner=planner, density_veh_h_lane=density, seed=seed, duration_s=duration,
+                              ssm=True, sumo_args=SSM_PRECISION_ARGS), out).summary
+        assert summary["status"] == "ok", summary["error"]
+        folders[(scenario, planner, density, seed, duration)] = out
+    return folders
+
+
+@pytest.mark.sumo
+def test_crossing_pets_agree_with_ssm(pet_run_dirs) -> None:
+    """Both see the same crossing conflicts, and their PETs differ by the conflict areas' definitions.
+
+    SSM (cosim.measures.ssm): along each path the conflict area begins where the path enters the other's
+    lane and is the other vehicle's width long whatever the crossing angle, with entry and exit times
+    interpolated within the step. Ours (cosim.measures.encroachment): the ground where the two outlines
+    actually overlapped, on the 0.1 s grid (from above, within about one step). Measured: ours 0.13-0.53 s
+    longer in 6 of 7 pairs (the oncoming cars at 150-155 deg most), 0.30 s shorter in one (117 deg, the ego
+    first, the oncoming car on the junction's slanted internal lane). Every PET of ours has an SSM PET.
+    """
+    rows = []
+    for key, folder in pet_run_dirs.items():
+        ssm = read_ssm_pets(folder / "sumo" / "ssm.xml").groupby("foe_id")["pet_s"].min()
+        ours = _our_pets(folder).set_index("vehicle_id")
+        for foe in sorted(set(ssm.index) | set(ours.index)):
+            rows.append({"run": "-".join(str(v) for v in key if v is not None), "foe": foe,
+                         "ssm_pet_s": ssm.get(foe, math.nan),
+                         "our_pet_s": ours["pet_s"].get(foe, math.nan),
+                         "angle_deg": math.degrees(ours["conflict_angle_rad"].get(foe, math.nan)),
+                         "ego_first": ours["ego_first"].get(foe, None)})
+    table = pd.DataFrame(rows)
+    table["difference_s"] = table["our_pet_s"] - table["ssm_pet_s"]
+    print("\n" + table.to_string(index=False))
+    ours_only = table[table["ssm_pet_s"].isna()]
+    assert ours_only.empty, "a PET of ours where SSM saw no crossing conflict:\n" + ours_only.to_string()
+    missed = table[table["our_pet_s"].isna() & (table["ssm_pet_s"] < PET_HORIZON_S - PET_TOLERANCE_S)]
+    assert missed.empty, "an SSM PET within our horizon that we do not see:\n" + missed.to_string()
+    both = table.dropna(subset=["ssm_pet_s", "our_pet_s"])
+    assert len(both) >= MIN_PETS_COMPARED, f"only {len(both)} PETs compared"
+    assert (both["difference_s"].abs() <= PET_TOLERANCE_S).all(), both.to_string()
+    assert (both["difference_s"] > 0).sum() > len(both) / 2  # our outlines cover less ground than SSM's area
+    assert (both["angle_deg"] >= 30.0).all()
+
+
+@pytest.mark.sumo
+def test_conflict_area_phases(run_dirs) -> None:
+    """SSM's crossing phases (types 12-17, a vehicle in or past the conflict area): ours never gives them a
+    car-following TTC while the two go at an angle, and SSM gives none. Measured: the rows where the two
+    point the same way are SSM's "ego left the conflict area" (type 14): the ego leaving northwards, the
+    crossing car still approaching northwards on the opposite road before its own left turn."""
+    joined = encounter_comparison(run_dirs[CROSSING_RUN], CROSSING_RUN[0])
+    phases = joined[joined["encounter_type"].isin(ENCOUNTERS_CONFLICT_AREA)]
+    assert len(phases) > 50, f"only {len(phases)} conflict-area rows"
+    at_angle = phases["pair_turn_rad"] >= SAME_WAY_RAD
+    assert not np.isfinite(phases.loc[at_angle, "ttc_s"]).any()
+    assert phases["ssm_ttc_s"].isna().all(), "SSM gave a TTC in a crossing phase"
+    same_way = phases[~at_angle]
+    print(f"{CROSSING_RUN}: {len(phases)} conflict-area rows, {int(at_angle.sum())} at 30 deg or more; "
+          f"{len(same_way)} going the same way (types {sorted(same_way['encounter_type'].unique())}), "
+          f"{int(np.isfinite(same_way['ttc_s']).sum())} with a car-following TTC of ours")

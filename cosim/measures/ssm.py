@@ -8,10 +8,20 @@ encounter; with trajectories on, each carries space-separated per-step lists: ``
 where a measure is undefined (e.g. TTC when not closing); here that becomes NaN. A measure that was not
 requested, or lane data that was not written, gives a column of NaN (numbers) or "" (lane ids).
 
-Encounter type codes (``MSDevice_SSM::EncounterType``, SUMO doxygen): 0 no conflict ahead, 1 following,
-**2 following with the ego as follower**, **3 following with the ego as leader**, 4 adjacent lanes,
-5-8 merging, 9-11 crossing, 12-15 ego/foe entered/left the conflict area; higher codes mark passed
-encounters and collisions (see that enum). Only codes 2 and 3 are car-following conflicts on one lane.
+Encounter type codes (``MSDevice_SSM::EncounterType``, eclipse-sumo/sumo ``MSDevice_SSM.h``): 0 no
+conflict ahead, 1 following, **2 following with the ego as follower**, **3 following with the ego as
+leader**, 4 adjacent lanes, 5-8 merging, 9-11 crossing (10: the ego reaches the conflict point first, 11:
+the foe does), 12/13 ego/foe entered the conflict area, 14/15 ego/foe left it, 16 both entered, 17 both
+left, 18/19 following/merging passed, 20 oncoming, 111 collision. Only codes 2 and 3 are car-following
+conflicts on one lane; 9-17 are crossing encounters in their phases.
+
+Per conflict, SSM also writes its extremes (``<minTTC>``, ``<maxDRAC>``, ``<PET>``: time, position,
+type, value; ``NA`` when undefined); :func:`read_ssm_pets` reads the PETs. SSM's PET of a crossing is
+the second vehicle's entry into the conflict area minus the first one's exit from it, interpolated
+within the step. Along each vehicle's path the conflict area begins where the path enters the other's
+lane (a crossing encounter's distance is "the distance until the entry point to the conflicting lane")
+and is the other vehicle's width long whatever the crossing angle (``MSDevice_SSM::
+updatePassedEncounter``, whose TODO says so); the vehicle has left it when its back is past that length.
 
 How SSM computes the following-type values (``MSDevice_SSM::classifyEncounter`` / ``determineTTCandDRAC``,
 eclipse-sumo/sumo ``src/microsim/devices/MSDevice_SSM.cpp``): on a shared lane the gap is the leader's
@@ -125,11 +135,48 @@ def read_ssm_steps(ssm_file: str | Path) -> pd.DataFrame:
     return table.astype({column: _dtype(column) for column in SSM_STEP_COLUMNS})
 
 
+SSM_PET_COLUMNS: tuple[str, ...] = (
+    "ego_id",
+    "foe_id",
+    "pet_s",               # SSM's post-encroachment time [s]
+    "time_s",              # SSM's time of the PET [s] (when the second vehicle entered the conflict area)
+    "encounter_type",      # the encounter type at that time
+)
+
+
+def read_ssm_pets(ssm_file: str | Path) -> pd.DataFrame:
+    """One row per conflict of an SSM output file with a PET (``<PET value=..>`` not NA), columns
+    :data:`SSM_PET_COLUMNS`, in file order. Errors as :func:`read_ssm_steps`."""
+    path = Path(ssm_file)
+    source = str(path)
+    if not path.is_file():
+        raise InputError("SSM output file not found (run with --ssm)", source=source)
+    rows: list[tuple[str, str, float, float, int]] = []
+    try:
+        for _event, element in ET.iterparse(path, events=("end",)):
+            if element.tag != "conflict":
+                continue
+            pet = element.find("PET")
+            if pet is not None and pet.get("value", "NA") != "NA":
+                field = f"conflict ego={element.get('ego')} foe={element.get('foe')} PET"
+                value, time = (_numbers(pet.get(name, "NA"), source=source, field=field) for name in ("value", "time"))
+                kind = _numbers(pet.get("type", "NA"), source=source, field=field)
+                if value.size != 1 or time.size != 1 or kind.size != 1 or np.isnan(kind).any():
+                    raise InputError("expected one value, time and type", source=source, field=field)
+                rows.append((element.get("ego"), element.get("foe"), float(value[0]), float(time[0]), int(kind[0])))
+            element.clear()
+    except ET.ParseError as exc:
+        raise InputError(f"not a well-formed XML file ({exc})", source=source) from None
+    table = pd.DataFrame(rows, columns=list(SSM_PET_COLUMNS))
+    return table.astype({"ego_id": object, "foe_id": object, "pet_s": float, "time_s": float,
+                         "encounter_type": "int64"})
+
+
 def _dtype(column: str) -> str:
     if column == "encounter_type":
         return "int64"
     return "object" if column in ("ego_id", "foe_id", "ego_lane", "foe_lane") else "float64"
 
 
-__all__ = ["ENCOUNTER_FOLLOWING_FOLLOWER", "ENCOUNTER_FOLLOWING_LEADER", "SSM_STEP_COLUMNS",
-           "SSM_TIME_OFFSET_STEPS", "read_ssm_steps"]
+__all__ = ["ENCOUNTER_FOLLOWING_FOLLOWER", "ENCOUNTER_FOLLOWING_LEADER", "SSM_PET_COLUMNS", "SSM_STEP_COLUMNS",
+           "SSM_TIME_OFFSET_STEPS", "read_ssm_pets", "read_ssm_steps"]
