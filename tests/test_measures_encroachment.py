@@ -103,9 +103,10 @@ def arc(time_s: np.ndarray, lag_s: float, *, radius_m: float = 8.0, speed_m_s: f
 
 
 def test_a_car_following_the_ego_through_a_tight_turn_has_no_pet() -> None:
-    # the intersection's left turn: a follower 1.2 s behind the ego on the same 8 m arc re-occupies the
-    # ego's ground 1.2 s later while the two bodies point up to ~36 deg apart (measured on the bundled
-    # intersection: PETs of 1.0-1.7 s at 30-36 deg, every one a car on the ego's own turn). Same path, so
+    # as on the intersection's left turn (radius 12 m, 7.5 m at its tightest): a follower 1.2 s behind the
+    # ego on the same 8 m arc re-occupies the ego's ground 1.2 s later while the two bodies point ~30 deg
+    # apart (the body angle gave PET 0.5 s; measured on the bundled intersection: PETs of 1.0-3.9 s at
+    # 30-36 deg, every one a car on the ego's own turn). Same path, so
     # car following, not a crossing: no PET. A car crossing the arc's exit at a right angle still has one.
     time = np.arange(120) * DT
     ego = ego_table(time, **arc(time, 3.0))

@@ -20,7 +20,7 @@ below ``SAME_WAY_MAX_ANGLE_RAD`` (30 degrees, SSAM's rear-end class) are left ou
 ego's own path "encroaches" on its leader's past ground after one time headway, which is car following,
 not a crossing or merging conflict (car-following TTC measures that). The angle is taken along the
 path, not between the two bodies at t_i and t_j: in a tight turn (the bundled intersection's left turn,
-radius about 8 m) a car following the ego on its own arc points 30-36 degrees away from the ego's
+radius 12 m, 7.5 m at its tightest) a car following the ego on its own arc points 30-36 degrees away from the ego's
 earlier body whose ground it reaches, which the body angle took for a conflict at an angle (20
 intersection runs: 30 of 53 PETs, 1.0-3.9 s, every one a car on the ego's own turn). A follower
 whose position the ego passed more than twice the horizon earlier (an ego creeping slower than about
