@@ -7,7 +7,7 @@ Runs one closed-loop simulation (default: the ramp at 1200 veh/h/lane, the scena
 its stored tables and run.json back (``cosim.experiment.run_summary.read_run``) and times
 ``summarise_run`` on them (median of ``--repeats`` after one warm-up call; reading the Parquet files is
 not included). Prints that time, the run's wall time (``wall_s`` of its summary, which includes SUMO, the
-controller and the runner's own summary) and the share. Target: under 10%. Never asserted.
+controller and the runner's own summary) and the share. Target (issue 15): under 2%. Never asserted.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from pathlib import Path
 from cosim.experiment.run_summary import read_run, summarise_run
 from cosim.experiment.runner import RunSpec, run
 
-TARGET_SHARE = 0.10  # [-] measures should cost less than this share of a run's wall time
+TARGET_SHARE = 0.02  # [-] measures should cost less than this share of a run's wall time (issue 15)
 
 
 def main() -> None:

@@ -84,10 +84,22 @@ def _time_to_touch(projection: np.ndarray, radius: np.ndarray, rate: np.ndarray,
 def rectangles_overlap(x_a: ArrayLike, y_a: ArrayLike, heading_a: ArrayLike, length_a: ArrayLike,
                        width_a: ArrayLike, x_b: ArrayLike, y_b: ArrayLike, heading_b: ArrayLike,
                        length_b: ArrayLike, width_b: ArrayLike) -> np.ndarray:
-    """True where the two footprints' interiors intersect now (touching edges do not count)."""
-    projection, radius, _, shape = _encounter(x_a, y_a, heading_a, length_a, width_a, 0.0,
-                                              x_b, y_b, heading_b, length_b, width_b, 0.0)
-    return _overlap(projection, radius).reshape(shape)
+    """True where the two footprints' interiors intersect now (touching edges do not count).
+
+    The four slabs of :func:`_encounter` at rest (no rates), without stacking them: the same numbers."""
+    arrays = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (
+        x_a, y_a, heading_a, length_a, width_a, x_b, y_b, heading_b, length_b, width_b)))
+    x_a, y_a, heading_a, length_a, width_a, x_b, y_b, heading_b, length_b, width_b = arrays
+    cos_a, sin_a, cos_b, sin_b = np.cos(heading_a), np.sin(heading_a), np.cos(heading_b), np.sin(heading_b)
+    cos_delta = np.abs(cos_a * cos_b + sin_a * sin_b)
+    sin_delta = np.abs(cos_a * sin_b - sin_a * cos_b)
+    dx, dy = x_b - x_a, y_b - y_a
+    half_la, half_wa, half_lb, half_wb = 0.5 * length_a, 0.5 * width_a, 0.5 * length_b, 0.5 * width_b
+    overlap = np.abs(dx * cos_a + dy * sin_a) < half_la + half_lb * cos_delta + half_wb * sin_delta
+    overlap &= np.abs(-dx * sin_a + dy * cos_a) < half_wa + half_lb * sin_delta + half_wb * cos_delta
+    overlap &= np.abs(dx * cos_b + dy * sin_b) < half_lb + half_la * cos_delta + half_wa * sin_delta
+    overlap &= np.abs(-dx * sin_b + dy * cos_b) < half_wb + half_la * sin_delta + half_wa * cos_delta
+    return overlap
 
 
 def time_to_touch(x_a: ArrayLike, y_a: ArrayLike, heading_a: ArrayLike, length_a: ArrayLike,
