@@ -480,10 +480,6 @@ class EgoController:
         target = self.mission.target_lane(vehicle, neighbours, lane_ends) if on_road else None
         self._apply_style(now, vehicle, neighbours, offset, target)  # driving styles (cosim/control/styles.py)
         lane_end = lane_ends[vehicle.lane_index] if lane_ending else math.inf
-        if self._plan is not None and self._plan.aborting and self._plan.edge_id == vehicle.edge_id \
-                and self._plan.reference_lane_index < len(lane_ends):
-            # an abort back into an ending lane stops for that lane's end already from the lane it left
-            lane_end = min(lane_end, lane_ends[self._plan.reference_lane_index])
         waiting_for: int | None = None  # the lane the ego waits to change into (it asks SUMO's drivers)
         self.gap_choice = None
 
@@ -755,8 +751,6 @@ class EgoController:
             speed = min(speed, max(0.0, plan.exit_by_m - vehicle.distance_m) / dt)
         elif math.isfinite(lane_end):
             speed = min(speed, max(0.0, lane_end - longitudinal.lane_end_margin_m) / dt)
-        # never harder than the emergency limit (a stop point reached too fast is passed, within the margin)
-        speed = max(speed, vehicle.speed_m_s - longitudinal.max_decel_m_s2 * dt)
         return speed
 
     def _limits_ahead_cap(self, vehicle: VehicleState, longitudinal: LongitudinalParameters) -> float:
