@@ -855,15 +855,32 @@ def test_the_simulated_lateral_stop_matches_its_recursion_and_covers_an_accelera
     assert lateral_stop(v * DT_S, (v - 1.5 * DT_S) * DT_S, DT_S, 6.0)[1] > closed_form
 
 
+def test_the_commanded_deceleration_never_exceeds_the_emergency_limit() -> None:
+    """An ego at 12 m/s whose front is 1 m before the stop point of an ending lane (10 m before its end)
+    cannot stop there: the command brakes at max_decel_m_s2 (9 m/s2), not 12 m/s in one step, and the
+    ego comes to rest within the lane end's margin (12^2 / 18 = 8 m, plus half a step at 12 m/s: 8.6 m)."""
+    kernel = road(lane_end_m=((0, 111.0),))
+    add(kernel, "ego", 0, 100.0, 12.0)
+    kernel.step()
+    controller = EgoController(kernel, "quintic", controller_parameters(12.0), LaneMission("ego", 0))
+    drive(controller, kernel, 3.0)
+    speeds = np.array([float(row["speed_m_s"]) for row in controller.rows])
+    assert np.min(np.diff(speeds)) >= -9.0 * DT_S - 1e-9
+    assert speeds[-1] == 0.0 and float(controller.rows[-1]["lane_pos_m"]) <= 111.0 + 1e-9
+
+
 # --- measured dense-ramp runs -------------------------------------------------------------------------------
 
 @pytest.mark.sumo
-@pytest.mark.parametrize(("density", "seed"), [(1600.0, 24), (2000.0, 1)])
+@pytest.mark.parametrize(("density", "seed"), [(1600.0, 24), (2000.0, 1), (2000.0, 14)])
 def test_measured_dense_ramp_runs_merge_within_the_comfort_bounds(tmp_path, density: float, seed: int) -> None:
-    """Two runs of issue 14's 30-seed grid at commit 15e7970: ramp 1600 veh/h/lane seed 24 merged with an
+    """Runs of issue 14's 30-seed grid: at commit 15e7970 ramp 1600 veh/h/lane seed 24 merged with an
     executed peak lateral jerk of 126 m/s3 (a creeping change stopped in one step by a car coming
     alongside), ramp 2000 seed 1 never merged (a change resumed at rest failed the planner's curvature
-    bound at every step). Now both merge without collision within the planner's 6 m/s3."""
+    bound at every step); at 41b3a00 ramp 2000 seed 14 aborted a change back into the acceleration lane
+    30 m before its stop point, accelerated while its centre was in the other lane, was stopped from
+    14.8 m/s in 0.2 s (-99 m/s2, 28.8 m/s3) and, at rest straddling the line, was hit from behind. Now
+    all three merge without collision within the planner's 6 m/s3."""
     from cosim.experiment.runner import RunSpec, run
     summary = run(RunSpec("ramp", planner="ttc-double-quintic", density_veh_h_lane=density, seed=seed,
                           duration_s=150.0), tmp_path / "run").summary

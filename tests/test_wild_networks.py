@@ -199,7 +199,10 @@ def test_the_controlled_ego_merges_on_unseen_networks_on_five_seeds(tmp_path: Pa
     with ttc-double-quintic: every seed of a fixed five merges, with no collision (SUMO's or ours). Measured
     before the fixes of this suite: the controlled ego reached the goal in 68 of 138 such runs. (A plain
     priority merge of the ramp into the mainline's right lane, without the zipper type, jams at this
-    density for SUMO's own driver too: 4 of 5 seeds fail for both.)"""
+    density for SUMO's own driver too: 4 of 5 seeds fail for both.) Seed 4 of the short acceleration lane
+    pins the abort at a lane end: it aborted at 0.6 m, its lateral speed carried its centre 1.4 m beyond
+    the line, and, stopped for the acceleration lane's end straddling the line, it must try the change
+    again although its centre is already in the target lane (it stood there to the end of the run)."""
     if case == "zipper":
         net = build(tmp_path, "zipper", ZIPPER_NODES, ZIPPER_EDGES, ZIPPER_CONNECTIONS, node_types={"J1": "zipper"})
         assert 'type="zipper"' in net.read_text()

@@ -480,6 +480,9 @@ class EgoController:
         target = self.mission.target_lane(vehicle, neighbours, lane_ends) if on_road else None
         self._apply_style(now, vehicle, neighbours, offset, target)  # driving styles (cosim/control/styles.py)
         lane_end = lane_ends[vehicle.lane_index] if lane_ending else math.inf
+        if self._plan is not None and self._plan.aborting:
+            # an abort back into an ending lane stops for that lane's end already from the lane it left
+            lane_end = min(lane_end, self._reference_lane_end(vehicle, lane_ends))
         waiting_for: int | None = None  # the lane the ego waits to change into (it asks SUMO's drivers)
         self.gap_choice = None
 
@@ -494,9 +497,12 @@ class EgoController:
         elif on_road and self._plan is not None and self._plan.aborting:
             # an abort is a bounded manoeuvre back to the lane it left (never replanned), but it gives way to
             # a new attempt as soon as the gap it left is acceptable again ("hold" never lasts while a gap
-            # is open); at a lane end even at rest, as a zipper merge
-            if target is not None and target != vehicle.lane_index or lane_ending:
-                replanned, fallback = self._try_resume(vehicle, neighbours, offset, now, lane_ending)
+            # is open), also when its centre is still beyond the line; at a lane end even at rest, as a
+            # zipper merge (the end of the lane it returns to: stopped there straddling the line, measured on
+            # a 104 m acceleration lane, it never tried again while its centre was in the other lane)
+            reference_end = self._reference_lane_end(vehicle, lane_ends)
+            if target is not None and target != self._plan.reference_lane_index or math.isfinite(reference_end):
+                replanned, fallback = self._try_resume(vehicle, neighbours, offset, now, reference_end)
         elif on_road and self._plan is not None:
             replanned, fallback = self._maybe_replan(vehicle, neighbours, offset, now)
         elif on_road and self._plan is None and abs(offset) > RECENTRE_TOLERANCE_M \
@@ -751,6 +757,8 @@ class EgoController:
             speed = min(speed, max(0.0, plan.exit_by_m - vehicle.distance_m) / dt)
         elif math.isfinite(lane_end):
             speed = min(speed, max(0.0, lane_end - longitudinal.lane_end_margin_m) / dt)
+        # never harder than the emergency limit (a stop point reached too fast is passed, within the margin)
+        speed = max(speed, vehicle.speed_m_s - longitudinal.max_decel_m_s2 * dt)
         return speed
 
     def _limits_ahead_cap(self, vehicle: VehicleState, longitudinal: LongitudinalParameters) -> float:
@@ -1018,11 +1026,22 @@ class EgoController:
         self.state = "lane_change"
         return True, False
 
-    def _try_resume(self, vehicle, neighbours, offset: float, now: float, lane_ending: bool) -> tuple[bool, bool]:
+    def _reference_lane_end(self, vehicle: VehicleState, lane_ends: tuple[float, ...]) -> float:
+        """Distance [m] to the end of the running plan's reference lane (the lane an abort returns to) when
+        the ego is on that plan's edge; inf if it does not end or there is no plan."""
+        plan = self._plan
+        if plan is None or plan.edge_id != vehicle.edge_id \
+                or plan.reference_lane_index >= len(lane_ends):
+            return math.inf
+        return lane_ends[plan.reference_lane_index]
+
+    def _try_resume(self, vehicle, neighbours, offset: float, now: float, lane_end: float) -> tuple[bool, bool]:
         """During an abort: resume the change towards the lane it gave up, from the current lateral state,
-        when that is acceptable again (at a lane end even at rest); returns (replanned, fallback)."""
+        when that is acceptable again (with the abort's lane ending ``lane_end`` [m] ahead, finite, even at
+        rest); returns (replanned, fallback)."""
         plan, p = self._plan, self.parameters
         assert plan is not None
+        lane_ending = math.isfinite(lane_end)
         if now + 1e-9 < self._next_gap_try_s or not (vehicle.speed_m_s >= MIN_PLANNING_SPEED_M_S or lane_ending):
             return False, False
         self._next_gap_try_s = now + p.gap_retry_interval_s
@@ -1036,7 +1055,6 @@ class EgoController:
             duration = self._bounded_duration(given_up - offset, ego)
             room = math.inf
             if lane_ending:
-                lane_end = self.kernel.lane_ends(vehicle.vehicle_id)[vehicle.lane_index]
                 duration = self._room_limited(duration, given_up - offset, ego.speed, lane_end)
                 room = lane_end - LANE_END_CHANGE_MARGIN_M
             trajectory, ttc = self._plan_to(ego, obstacles, given_up, duration, room_m=room,
@@ -1047,10 +1065,7 @@ class EgoController:
         if not self._acceptable(vehicle, obstacles, ttc, given_up, lane_width) \
                 or self._exit_too_short(vehicle, trajectory, given_up, room):
             return False, False
-        exit_by = math.inf
-        if lane_ending:
-            exit_by = vehicle.distance_m + self.kernel.lane_ends(vehicle.vehicle_id)[vehicle.lane_index] \
-                - LANE_END_CHANGE_MARGIN_M
+        exit_by = vehicle.distance_m + lane_end - LANE_END_CHANGE_MARGIN_M if lane_ending else math.inf
         self._plan = ActivePlan(trajectory, now, plan.reference_lane_index, given_up, now,
                                 edge_id=plan.edge_id, shift_m=0.0, origin_d_m=plan.origin_d_m, exit_by_m=exit_by)
         self.state = "lane_change"
