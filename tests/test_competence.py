@@ -317,27 +317,33 @@ def test_right_of_way_is_respected_by_default_near_the_end_of_the_lane() -> None
 # --- 6: desired speed from the road, acceleration like SUMO's ego ----------------------------------------------
 
 def test_desired_speed_is_the_limit_times_the_factor_and_the_ego_accelerates_like_sumos() -> None:
-    """Free road with a 30 m/s limit: the ego accelerates at a_max (1 - (v / v0)^8) with a_max = 3 m/s2
-    (SUMO's ego vType) and v0 = 0.9 x 30 = 27 m/s, and settles at 27 m/s. The exponent 8 (IDM's usual 4
-    approaches v0 more slowly) is nearer SUMO's Krauss driver, which accelerates at a_max up to v0."""
-    assert LongitudinalParameters().exponent == 8.0
+    """Free road with a 30 m/s limit: the ego accelerates at a_max (1 - (v / v0)^32) with a_max = 3 m/s2
+    (SUMO's ego vType) and v0 = 0.9 x 30 = 27 m/s, and settles at 27 m/s. The exponent 32 (IDM's usual 4
+    approaches v0 slowly) is near SUMO's Krauss driver, which accelerates at a_max up to v0: at 0.95 v0 it
+    still accelerates at 0.81 a_max (exponent 8: 0.34). Measured at 400 veh/h/lane (seed 3, ramp, and
+    seed 2, intersection, with the 4.5 m/s2 braking for a lower limit ahead): time loss 0.31 -> 0.17 s and
+    0.79 -> 0.56 s, SUMO's driver 0.16 and 0.47 s."""
+    assert LongitudinalParameters().exponent == 32.0
+    assert 1.0 - 0.95 ** 32 == pytest.approx(0.806, abs=1e-3)
     kernel = road(limit_m_s=30.0)
     add(kernel, "ego", 0, 50.0, 10.0)
     kernel.step()
     controller = EgoController(kernel, "quintic", ControllerParameters(), LaneMission("ego", 0))
     controller.step()
-    assert kernel.ego_state("ego").speed_m_s == pytest.approx(10.0 + DT_S * 3.0 * (1 - (10.0 / 27.0) ** 8), abs=1e-12)
+    assert kernel.ego_state("ego").speed_m_s == pytest.approx(10.0 + DT_S * 3.0 * (1 - (10.0 / 27.0) ** 32), abs=1e-12)
     drive(controller, kernel, 40.0)
     assert kernel.ego_state("ego").speed_m_s == pytest.approx(27.0, abs=0.05)
 
 
-def test_the_ego_slows_for_a_lower_limit_ahead_at_the_stop_deceleration() -> None:
+def test_the_ego_slows_for_a_lower_limit_ahead_at_the_limit_deceleration() -> None:
     """Limit 20 m/s, then 10 m/s from 400 m (a junction's turn): the desired speeds are 0.9 x the limits,
-    18 and 9 m/s. The ego brakes from where the speed that reaches 9 m/s at b = stop_decel_m_s2 = 3 m/s2
-    by the zone, taken at the step's end, -b dt + sqrt((b dt)^2 + 9^2 + 2 b d), falls below 18 m/s
-    (d = ((18 + b dt)^2 - (b dt)^2 - 9^2) / (2 b) = 42.3 m before the zone), at b and no harder, and enters
-    the zone at 9 m/s (one step of slack); before, it held 18 m/s to the zone, where SUMO braked it at
-    6 m/s2."""
+    18 and 9 m/s. The ego brakes from where the speed that reaches 9 m/s at b = limit_decel_m_s2 = 4.5 m/s2
+    (SUMO's passenger-car decel) by the zone, taken at the step's end, -b dt + sqrt((b dt)^2 + 9^2 + 2 b d),
+    falls below 18 m/s (d = ((18 + b dt)^2 - (b dt)^2 - 9^2) / (2 b) = 28.8 m before the zone), at b and
+    no harder, and enters the zone at 9 m/s (one step of slack); before, it held 18 m/s to the zone, where
+    SUMO braked it at 6 m/s2 (and at b = 3 m/s2 it braked 14 m earlier, 42.3 m before the zone: time loss
+    at the bundled intersection, 400 veh/h/lane, 0.79 against 0.47 s)."""
+    assert LongitudinalParameters().limit_decel_m_s2 == 4.5
     kernel = FakeKernel(FakeRoad(length_m=3000.0, speed_limit_m_s=20.0, speed_zones=((400.0, 10.0),)))
     kernel.start(RunOptions(step_length_s=DT_S))
     add(kernel, "ego", 0, 200.0, 18.0)
@@ -349,10 +355,10 @@ def test_the_ego_slows_for_a_lower_limit_ahead_at_the_stop_deceleration() -> Non
     speeds = np.array([float(row["speed_m_s"]) for row in controller.rows])
     braking = np.diff(speeds) / DT_S
     first_brake = fronts[:-1][braking < -1e-6][0]
-    start = 400.0 - ((18.0 + 0.3) ** 2 - 0.3 ** 2 - 9.0 ** 2) / 6.0
+    start = 400.0 - ((18.0 + 0.45) ** 2 - 0.45 ** 2 - 9.0 ** 2) / 9.0
     assert start <= first_brake <= start + 18.0 * DT_S  # the step that passes it
-    assert braking.min() >= -3.0 - 1e-9
-    assert speeds[fronts >= 400.0][0] <= 9.0 + 3.0 * DT_S
+    assert braking.min() >= -4.5 - 1e-9
+    assert speeds[fronts >= 400.0][0] <= 9.0 + 4.5 * DT_S
     assert speeds[-1] == pytest.approx(9.0, abs=0.05)  # and the zone's desired speed after it
 
 

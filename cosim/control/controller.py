@@ -764,13 +764,14 @@ class EgoController:
     def _limits_ahead_cap(self, vehicle: VehicleState, longitudinal: LongitudinalParameters) -> float:
         """Speed cap [m/s] from the lanes ahead with a lower desired speed (``speed_limit_factor`` x the
         limit, e.g. a junction's turn): the speed from which the ego reaches each at the deceleration b =
-        ``stop_decel_m_s2`` (that of the lane-end stop), min_i sqrt(v_i^2 + 2 b d_i) taken at the end of
-        the step (v' = -b dt + sqrt(b^2 dt^2 + v_i^2 + 2 b d_i), so the step's braking is at most b); inf
-        when none.
+        ``limit_decel_m_s2`` (SUMO's passenger-car decel; at the lane-end stop's 3 m/s2 the ego braked 14 m
+        earlier, and lost 0.79 s against SUMO's driver's 0.47 s at the bundled intersection),
+        min_i sqrt(v_i^2 + 2 b d_i) taken at the end of the step (v' = -b dt + sqrt(b^2 dt^2 + v_i^2 + 2 b d_i),
+        so the step's braking is at most b); inf when none.
         Without it the desired speed of the present lane held until the turn, where SUMO's right of way
         (speed mode 25) braked the ego at 6 m/s2 (measured on the bundled intersection, every seed at
         400 veh/h/lane; SUMO's own driver brakes there alike)."""
-        p, b = self.parameters, longitudinal.stop_decel_m_s2
+        p, b = self.parameters, longitudinal.limit_decel_m_s2
         horizon = vehicle.speed_m_s ** 2 / (2.0 * b) + LIMITS_AHEAD_MARGIN_M
         b_dt = b * self.kernel.step_length_s
         cap = math.inf

@@ -44,9 +44,11 @@ class LongitudinalParameters:
     max_accel_m_s2: float = 3.0          # [m/s2] a_max (SUMO's ego vType accel)
     comfortable_decel_m_s2: float = 2.0  # [m/s2] b
     max_decel_m_s2: float = 9.0          # [m/s2] emergency braking limit (SUMO's passenger-car default)
-    exponent: float = 8.0                # [-] delta (IDM: 4; 8 accelerates nearer a_max up to v0, as SUMO's Krauss)
+    exponent: float = 32.0               # [-] delta (IDM: 4; 32 accelerates at nearly a_max up to v0, as SUMO's Krauss)
     lateral_margin_m: float = 0.0        # [m] extra lateral extent when deciding who is a leader
     stop_decel_m_s2: float = 3.0         # [m/s2] deceleration at which braking for a lane end begins
+    limit_decel_m_s2: float = 4.5        # [m/s2] deceleration at which braking for a lower speed limit ahead
+                                         # (a turn) begins: SUMO's passenger-car decel (its own ego: 6.0)
     lane_end_margin_m: float = 10.0      # [m] the ego stops this far before a lane end, leaving room to creep
                                          # diagonally into the next lane (a body cannot move sideways at rest)
     merge_horizon_s: float = 2.0         # [s] a neighbour ahead that will overlap the ego laterally within
@@ -67,7 +69,8 @@ class LongitudinalParameters:
         if not (self.desired_speed_m_s > 0 and not math.isnan(self.desired_speed_m_s)):
             raise ValueError(f"desired_speed_m_s must be positive (inf: no cap), got {self.desired_speed_m_s!r}")
         for name in ("time_headway_s", "max_accel_m_s2", "comfortable_decel_m_s2",
-                     "max_decel_m_s2", "exponent", "stop_decel_m_s2"):
+                     "max_decel_m_s2", "exponent", "stop_decel_m_s2",
+                     "limit_decel_m_s2"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be a positive finite number, got {value!r}")
