@@ -893,3 +893,32 @@ def test_measured_dense_ramp_runs_merge_within_the_comfort_bounds(tmp_path, dens
     assert summary["status"] == "ok", summary["error"]
     assert summary["mission_success"] and summary["collisions"] == 0
     assert summary["max_lat_jerk_m_s3"] <= 6.0 + 1e-6
+
+
+@pytest.mark.sumo
+def test_a_lateral_motion_comes_to_rest_before_a_junction_and_is_held_on_it(tmp_path) -> None:
+    """Ramp 1600 veh/h/lane seed 25 of issue 14's grid: the change out of the acceleration lane has its body
+    inside the mainline lane but is still centring when the ego drives onto the junction at the lane's end.
+    SUMO holds the lateral position on a junction's internal lane (LibsumoKernel.track), so at 41b3a00 that
+    motion, 0.18 m/s sideways, stopped in one step (13.0 m/s3), and the plan's clock ran on meanwhile.
+    Now it comes to rest at the jerk bound before the junction, is held on it and resumes on the next edge:
+    the executed offsets' third difference over the crossing (2 s before to 2 s after) stays within the
+    planner's 6 m/s3. (The lateral offset is from the centre of the lane the ego is in; the merge edge's
+    lane 1, the internal lane and hw_out's lane 0 are aligned, so it is continuous across the crossing.)"""
+    import pandas as pd
+
+    from cosim.experiment.runner import RunSpec, run
+    summary = run(RunSpec("ramp", planner="ttc-double-quintic", density_veh_h_lane=1600.0, seed=25,
+                          duration_s=150.0), tmp_path / "run").summary
+    assert summary["status"] == "ok", summary["error"]
+    steps = pd.read_parquet(tmp_path / "run" / "ego_steps.parquet")
+    on_junction = np.flatnonzero(steps["edge_id"].str.startswith(":accel_end").to_numpy())
+    assert on_junction.size, "the ego never crossed the junction at the end of the acceleration lane"
+    first, last = int(on_junction[0]), int(on_junction[-1])
+    assert steps["planner_state"].iloc[first - 1] in ("lane_change", "hold"), \
+        "no lateral plan ran as the ego reached the junction: this case no longer tests the crossing"
+    window = steps["lateral_offset_m"].to_numpy()[first - round(2.0 / DT_S):last + round(2.0 / DT_S)]
+    assert np.all(np.isfinite(window))
+    assert np.max(np.abs(np.diff(window, 3))) / DT_S ** 3 <= 6.0 + 1e-6
+    held = steps["lateral_offset_m"].to_numpy()[first:last + 1]
+    assert np.ptp(held) <= 1e-9   # SUMO held it; the controller asked for nothing else

@@ -532,7 +532,10 @@ class EgoController:
                 kernel.respect_right_of_way(ego_id, near_junction)
                 self._respecting = near_junction
         kernel.track(ego_id, vehicle.distance_m + speed * dt, d_next, reference)
-        self._moves = (d_next - (offset if math.isfinite(offset) else plan_d), self._moves[0])
+        # the commanded move of the coming step; on a junction's internal lane the kernel holds the lateral
+        # position, so none (the plan's clock stops there, _advance_clock)
+        move = d_next - offset if math.isfinite(offset) else 0.0 if vehicle.edge_id.startswith(":") else d_next - plan_d
+        self._moves = (move, self._moves[0])
         fallback = fallback or self._fell_back
         if fallback:
             self.planner_fallbacks += 1
@@ -555,6 +558,11 @@ class EgoController:
           SIDESWIPE_LOOKAHEAD_S) within that clearance plus the stop's distance slows the lateral motion to
           rest at the planner's jerk bound (:meth:`_lateral_stop_rate`), instead of stopping it in one step
           when it is beside (measured: a creeping change at 1 m/s sideways stopped in one step, 108 m/s3);
+        * SUMO holds the lateral position on a junction's internal lane (:meth:`SimulationKernel.track`): on
+          one the clock stops, and before one (:meth:`_junction_ahead`) the lateral motion comes to rest at
+          the jerk bound, as for a car coming alongside (measured: a change whose body was inside the
+          target lane drove onto the junction at the end of the acceleration lane at 0.18 m/s sideways,
+          stopped in one step, 14 m/s3);
         * the rate rises by at most CLOCK_RATE_ACCEL_M_S2 x dt / (the plan's peak lateral speed) per step, so
           that leaving a hold adds at most that lateral acceleration (a rate jumping from 0.16 to 1 within
           0.3 s as the ego drove off was a 1.3 m/s lateral speed in three steps), and eases into rate 1
@@ -577,7 +585,13 @@ class EgoController:
         elif risk == "coming":
             rate = min(rate, self._lateral_stop_rate(plan, now, dt))
             holding = holding or rate <= 0.0
-        if risk != "beside" and (rate < 1.0 or self._clock_rate < 1.0):
+        on_junction = vehicle.edge_id.startswith(":")
+        if on_junction:
+            rate, holding = 0.0, True
+        elif risk != "beside" and self._junction_ahead(vehicle, dt):
+            rate = min(rate, self._lateral_stop_rate(plan, now, dt) if abs(self._moves[0]) >= 1e-9 else 0.0)
+            holding = holding or rate <= 0.0
+        if risk != "beside" and not on_junction and (rate < 1.0 or self._clock_rate < 1.0):
             # a stop for a car beside may be abrupt; every other change of rate is smooth (at rate 1
             # throughout the plan is followed as planned, its own jerk bounded by the planner)
             rate = self._jerk_limited_rate(plan, now, dt, rate)
@@ -586,6 +600,19 @@ class EgoController:
         plan.start_time_s += dt * (1.0 - rate)
         self._rate_rise = rate - self._clock_rate
         self._clock_rate = rate
+
+    def _junction_ahead(self, vehicle: VehicleState, dt: float) -> bool:
+        """Whether the ego's lane continues (it does not end) into a junction within the distance it drives
+        at its speed while a jerk-limited lateral stop from its commanded lateral motion (:func:`lateral_stop`,
+        and the closed form of :meth:`_sideswipe_risk`) takes, plus two steps."""
+        lane_ends = self.kernel.lane_ends(vehicle.vehicle_id)
+        if vehicle.lane_index < len(lane_ends) and math.isfinite(lane_ends[vehicle.lane_index]):
+            return False  # an ending lane: its end is the manoeuvre's exit point, not a junction to cross
+        last, before = self._moves
+        along, jerk = math.copysign(1.0, last), self.parameters.planner.max_lat_jerk_m_s3
+        closed_form_s = 2.0 * math.sqrt(abs(last) / dt / jerk) / STOP_PROFILE_SHARE
+        stop_s = max(closed_form_s, lateral_stop(along * last, along * before, dt, jerk)[0])
+        return self.kernel.distance_to_lane_end_m(vehicle.vehicle_id) <= vehicle.speed_m_s * (stop_s + 2.0 * dt)
 
     def _rate_ease_in(self, plan: ActivePlan, now: float, dt: float) -> float:
         """Largest rise [-] of the clock's rate this step: the last rise plus at most b, and no more than lets
