@@ -257,6 +257,7 @@ class _Longitudinal:
     width: np.ndarray         # (K,) [m] its body's width
     before: np.ndarray        # (P, n) shortfall integral [s] over samples 0..k while the ego is at its start offset
     after: np.ndarray         # (P, n + 1) ... over samples k..n-1 while it is at its target offset
+    ttc: np.ndarray           # (P, m, n) [s] car-following TTC if the bodies overlap laterally, at every pair
 
     @classmethod
     def of(cls, window: Window, parameters: PlannerParameters, ego_length: float, ego_width: float,
@@ -266,8 +267,8 @@ class _Longitudinal:
         if m == 0:
             empty = np.zeros((plans, 0))
             return cls(empty, empty, *(np.zeros(0) for _ in range(6)), np.zeros((plans, n)),
-                       np.zeros((plans, n + 1)))
-        _, weighted, contact = _longitudinal_terms(window, parameters, ego_length, ego_width, s, vs)
+                       np.zeros((plans, n + 1)), np.zeros((plans, 0, n)))
+        ttc, weighted, contact = _longitudinal_terms(window, parameters, ego_length, ego_width, s, vs)
         # the part of the shortfall every lateral motion of the transition has: at its start offset before it
         # starts, at its target offset after it ends (overlap judged OVERLAP_MARGIN_M inside the bodies' width,
         # so that a shape's end points, exact to rounding, overlap wherever these do)
@@ -281,7 +282,16 @@ class _Longitudinal:
         samples = kept % n
         return cls(weighted[:, kept], contact[:, kept], vs.min(axis=0)[samples], samples,
                    window.obstacle_d.ravel()[kept], window.obstacle_vd.ravel()[kept],
-                   window.half_width.ravel()[kept], window.widths[kept // n], np.cumsum(at_start, axis=1), after)
+                   window.half_width.ravel()[kept], window.widths[kept // n], np.cumsum(at_start, axis=1), after,
+                   ttc)
+
+    def min_ttc(self, window: Window, ego_width: float, plan: int, d: np.ndarray) -> float:
+        """[s] Minimum car-following TTC of speed plan ``plan`` with the lateral motion ``d`` (n,) [m] over the
+        window (the :func:`evaluate` value, from the TTC already computed for every pair)."""
+        if self.ttc.shape[1] == 0:
+            return math.inf
+        overlap = np.abs(window.obstacle_d - d[None]) < 0.5 * (ego_width + window.widths[:, None])
+        return float(np.where(overlap, self.ttc[plan], np.inf).min())
 
     def floor(self, shifts: np.ndarray, end_index: np.ndarray) -> np.ndarray:
         """(durations, D, P) lower bound of the shortfall integral [s] of each (delay, speed plan) pair of the
@@ -482,12 +492,11 @@ class TransitionSearch:
                           shortfall_value)
         chosen = pieces[ti]
         shape = _Shape.of(chosen, n, dt, [shifts[di]])
-        exact = evaluate(window, p, self.ego_length, self.ego_width, speed_s[ci][None], shape.delayed_d,
-                         speed_v[ci][None], shape.delayed_vd)
+        min_ttc = longitudinal.min_ttc(window, self.ego_width, ci, shape.delayed_d[0])
         two = len(chosen) == 2
         status = ("bounded" if two and self.shape_is_bounded else "closed_form") if feasible else "infeasible"
         return Choice(delays[di], durations[ti], chosen, changes[ci], spec.speed_start_s, terms, feasible,
-                      float(exact.min_ttc[0]), evaluated, status=status, cost_history=[terms.total],
+                      min_ttc, evaluated, status=status, cost_history=[terms.total],
                       junction_ratio=chosen[0][0] / durations[ti] if two else math.nan)
 
     def window(self, spec: TransitionSpec) -> Window:
