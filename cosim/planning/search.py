@@ -438,6 +438,7 @@ class TransitionSearch:
         best: tuple[float, int, int, int, float] | None = None   # (cost, duration, delay, change, shortfall)
         fallback: tuple[float, float, int, int, int, float] | None = None  # fewest contacts, then cost
         evaluated = admissible = 0
+        shapes: dict[int, _Shape] = {}   # the evaluated durations' shapes on the window, by duration index
         for ti in ordered:
             if best is not None and float(bounds[ti].min()) >= best[0] and PRUNE:
                 break
@@ -459,7 +460,7 @@ class TransitionSearch:
             if not ok.any():
                 continue
             admissible += int(ok.sum())
-            shape = _Shape.of(pieces[ti], n, dt, shifts)
+            shape = shapes[ti] = _Shape.of(pieces[ti], n, dt, shifts)
             shortfall, contacts = longitudinal.combine(window, p, self.ego_length, self.ego_width, shape)
             evaluated += int(ok.sum())
             totals = bounds[ti] + p.lambda_ttc * shortfall
@@ -491,8 +492,8 @@ class TransitionSearch:
         terms = CostTerms(float(jerk_terms[ti]), p.lambda_ttc * shortfall_value, time_term, float(lon_terms[ci]),
                           shortfall_value)
         chosen = pieces[ti]
-        shape = _Shape.of(chosen, n, dt, [shifts[di]])
-        min_ttc = longitudinal.min_ttc(window, self.ego_width, ci, shape.delayed_d[0])
+        chosen_d = shapes[ti].d[np.maximum(np.arange(n) - shifts[di], 0)]   # its lateral offset, delayed
+        min_ttc = longitudinal.min_ttc(window, self.ego_width, ci, chosen_d)
         two = len(chosen) == 2
         status = ("bounded" if two and self.shape_is_bounded else "closed_form") if feasible else "infeasible"
         return Choice(delays[di], durations[ti], chosen, changes[ci], spec.speed_start_s, terms, feasible,
