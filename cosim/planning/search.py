@@ -573,7 +573,7 @@ def _evaluate_pieces(pieces: list[Piece], times: np.ndarray, orders: tuple[int, 
         else:
             inside = (times >= start) & ((times <= end) if last else (times < end))
         u = (times[inside] - start) / duration
-        powers = u[:, None] ** _EXPONENTS[: c.size]
+        powers = np.vander(u, c.size, increasing=True)   # u^0 .. u^(size-1), by repeated products
         for slot, order in enumerate(orders):
             if order < c.size:
                 out[slot][inside] = powers[:, : c.size - order] @ (c[order:] * _DERIVATIVE_FACTORS[order, order: c.size]) \
@@ -587,7 +587,6 @@ def _evaluate_pieces(pieces: list[Piece], times: np.ndarray, orders: tuple[int, 
 
 
 _MAX_SIZE = 16  # coefficients of the highest-degree piece any planner makes (degree 15)
-_EXPONENTS = np.arange(_MAX_SIZE)
 _DERIVATIVE_FACTORS = np.array([[math.perm(i, order) for i in range(_MAX_SIZE)] for order in range(4)], dtype=float)
 
 
