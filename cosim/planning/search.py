@@ -258,6 +258,9 @@ class _Longitudinal:
     before: np.ndarray        # (P, n) shortfall integral [s] over samples 0..k while the ego is at its start offset
     after: np.ndarray         # (P, n + 1) ... over samples k..n-1 while it is at its target offset
     ttc: np.ndarray           # (P, m, n) [s] car-following TTC if the bodies overlap laterally, at every pair
+    reach: np.ndarray         # (K,) [m] (ego width + its width) / 2: the bodies overlap laterally closer than this
+    along_width: np.ndarray   # (K,) [m^2/s] ego width x max(lowest speed, 1e-9) (of body_half_width)
+    along_squared: np.ndarray  # (K,) [m^2/s^2] max(lowest speed, 1e-9)^2
 
     @classmethod
     def of(cls, window: Window, parameters: PlannerParameters, ego_length: float, ego_width: float,
@@ -267,7 +270,7 @@ class _Longitudinal:
         if m == 0:
             empty = np.zeros((plans, 0))
             return cls(empty, empty, *(np.zeros(0) for _ in range(6)), np.zeros((plans, n)),
-                       np.zeros((plans, n + 1)), np.zeros((plans, 0, n)))
+                       np.zeros((plans, n + 1)), np.zeros((plans, 0, n)), *(np.zeros(0) for _ in range(3)))
         ttc, weighted, contact = _longitudinal_terms(window, parameters, ego_length, ego_width, s, vs)
         # the part of the shortfall every lateral motion of the transition has: at its start offset before it
         # starts, at its target offset after it ends (overlap judged OVERLAP_MARGIN_M inside the bodies' width,
@@ -280,10 +283,12 @@ class _Longitudinal:
         weighted, contact = weighted.reshape(plans, m * n), contact.reshape(plans, m * n)
         kept = np.flatnonzero(np.any(weighted > 0.0, axis=0) | np.any(contact > 0.0, axis=0))
         samples = kept % n
-        return cls(weighted[:, kept], contact[:, kept], vs.min(axis=0)[samples], samples,
+        lowest, width = vs.min(axis=0)[samples], window.widths[kept // n]
+        along = np.maximum(lowest, 1e-9)
+        return cls(weighted[:, kept], contact[:, kept], lowest, samples,
                    window.obstacle_d.ravel()[kept], window.obstacle_vd.ravel()[kept],
-                   window.half_width.ravel()[kept], window.widths[kept // n], np.cumsum(at_start, axis=1), after,
-                   ttc)
+                   window.half_width.ravel()[kept], width, np.cumsum(at_start, axis=1), after,
+                   ttc, 0.5 * (ego_width + width), ego_width * along, along * along)
 
     def min_ttc(self, window: Window, ego_width: float, plan: int, d: np.ndarray) -> float:
         """[s] Minimum car-following TTC of speed plan ``plan`` with the lateral motion ``d`` (n,) [m] over the
@@ -310,8 +315,11 @@ class _Longitudinal:
             return np.zeros(count), np.zeros(count)
         d, vd = shape.rows(self.samples)   # (D, K)
         dd = np.abs(self.obstacle_d[None] - d)
-        overlap = dd < 0.5 * (ego_width + self.width[None])
-        half_width = body_half_width(ego_length, ego_width, vd, self.lowest_speed[None])
+        overlap = dd < self.reach[None]
+        # body_half_width(ego_length, ego_width, vd, self.lowest_speed[None]), its per-pair part made once
+        across = np.abs(vd)
+        half_width = 0.5 * (ego_length * across + self.along_width[None]) / np.sqrt(across * across
+                                                                                  + self.along_squared[None])
         sweep = 0.5 * window.dt * np.abs(self.obstacle_vd[None] - vd)
         contact = dd < half_width + self.half_width[None] + parameters.lateral_margin_m + sweep
         return overlap.astype(float) @ self.weighted.T, contact.astype(float) @ self.contact.T
