@@ -155,8 +155,11 @@ def make_window(obstacles: tuple[ObstacleState, ...], start_s: float, span_s: fl
     os_, od, ovs, ovd = predict_many(obstacles, times)
     lengths = np.array([o.length for o in obstacles]).reshape(m)
     widths = np.array([o.width for o in obstacles]).reshape(m)
-    heading = np.arctan2(ovd, np.maximum(ovs, 1e-9))
-    cos_h, sin_h = np.abs(np.cos(heading)), np.abs(np.sin(heading))
+    if ovd.any():
+        heading = np.arctan2(ovd, np.maximum(ovs, 1e-9))
+        cos_h, sin_h = np.abs(np.cos(heading)), np.abs(np.sin(heading))
+    else:  # every obstacle moves along the lane: heading 0, whose cosine is exactly 1 and sine exactly 0
+        cos_h, sin_h = np.ones_like(ovd), np.zeros_like(ovd)
     half_length = 0.5 * (lengths[:, None] * cos_h + widths[:, None] * sin_h)
     half_width = 0.5 * (lengths[:, None] * sin_h + widths[:, None] * cos_h)
     avoidable = np.ones(m) if unavoidable is None else 1.0 - np.asarray(unavoidable, dtype=float)
