@@ -155,8 +155,11 @@ def make_window(obstacles: tuple[ObstacleState, ...], start_s: float, span_s: fl
     os_, od, ovs, ovd = predict_many(obstacles, times)
     lengths = np.array([o.length for o in obstacles]).reshape(m)
     widths = np.array([o.width for o in obstacles]).reshape(m)
-    heading = np.arctan2(ovd, np.maximum(ovs, 1e-9))
-    cos_h, sin_h = np.abs(np.cos(heading)), np.abs(np.sin(heading))
+    if ovd.any():
+        heading = np.arctan2(ovd, np.maximum(ovs, 1e-9))
+        cos_h, sin_h = np.abs(np.cos(heading)), np.abs(np.sin(heading))
+    else:  # every obstacle moves along the lane: heading 0, whose cosine is exactly 1 and sine exactly 0
+        cos_h, sin_h = np.ones_like(ovd), np.zeros_like(ovd)
     half_length = 0.5 * (lengths[:, None] * cos_h + widths[:, None] * sin_h)
     half_width = 0.5 * (lengths[:, None] * sin_h + widths[:, None] * cos_h)
     avoidable = np.ones(m) if unavoidable is None else 1.0 - np.asarray(unavoidable, dtype=float)
@@ -257,6 +260,10 @@ class _Longitudinal:
     width: np.ndarray         # (K,) [m] its body's width
     before: np.ndarray        # (P, n) shortfall integral [s] over samples 0..k while the ego is at its start offset
     after: np.ndarray         # (P, n + 1) ... over samples k..n-1 while it is at its target offset
+    ttc: np.ndarray           # (P, m, n) [s] car-following TTC if the bodies overlap laterally, at every pair
+    reach: np.ndarray         # (K,) [m] (ego width + its width) / 2: the bodies overlap laterally closer than this
+    along_width: np.ndarray   # (K,) [m^2/s] ego width x max(lowest speed, 1e-9) (of body_half_width)
+    along_squared: np.ndarray  # (K,) [m^2/s^2] max(lowest speed, 1e-9)^2
 
     @classmethod
     def of(cls, window: Window, parameters: PlannerParameters, ego_length: float, ego_width: float,
@@ -266,8 +273,8 @@ class _Longitudinal:
         if m == 0:
             empty = np.zeros((plans, 0))
             return cls(empty, empty, *(np.zeros(0) for _ in range(6)), np.zeros((plans, n)),
-                       np.zeros((plans, n + 1)))
-        _, weighted, contact = _longitudinal_terms(window, parameters, ego_length, ego_width, s, vs)
+                       np.zeros((plans, n + 1)), np.zeros((plans, 0, n)), *(np.zeros(0) for _ in range(3)))
+        ttc, weighted, contact = _longitudinal_terms(window, parameters, ego_length, ego_width, s, vs)
         # the part of the shortfall every lateral motion of the transition has: at its start offset before it
         # starts, at its target offset after it ends (overlap judged OVERLAP_MARGIN_M inside the bodies' width,
         # so that a shape's end points, exact to rounding, overlap wherever these do)
@@ -279,9 +286,20 @@ class _Longitudinal:
         weighted, contact = weighted.reshape(plans, m * n), contact.reshape(plans, m * n)
         kept = np.flatnonzero(np.any(weighted > 0.0, axis=0) | np.any(contact > 0.0, axis=0))
         samples = kept % n
-        return cls(weighted[:, kept], contact[:, kept], vs.min(axis=0)[samples], samples,
+        lowest, width = vs.min(axis=0)[samples], window.widths[kept // n]
+        along = np.maximum(lowest, 1e-9)
+        return cls(weighted[:, kept], contact[:, kept], lowest, samples,
                    window.obstacle_d.ravel()[kept], window.obstacle_vd.ravel()[kept],
-                   window.half_width.ravel()[kept], window.widths[kept // n], np.cumsum(at_start, axis=1), after)
+                   window.half_width.ravel()[kept], width, np.cumsum(at_start, axis=1), after,
+                   ttc, 0.5 * (ego_width + width), ego_width * along, along * along)
+
+    def min_ttc(self, window: Window, ego_width: float, plan: int, d: np.ndarray) -> float:
+        """[s] Minimum car-following TTC of speed plan ``plan`` with the lateral motion ``d`` (n,) [m] over the
+        window (the :func:`evaluate` value, from the TTC already computed for every pair)."""
+        if self.ttc.shape[1] == 0:
+            return math.inf
+        overlap = np.abs(window.obstacle_d - d[None]) < 0.5 * (ego_width + window.widths[:, None])
+        return float(np.where(overlap, self.ttc[plan], np.inf).min())
 
     def floor(self, shifts: np.ndarray, end_index: np.ndarray) -> np.ndarray:
         """(durations, D, P) lower bound of the shortfall integral [s] of each (delay, speed plan) pair of the
@@ -300,8 +318,11 @@ class _Longitudinal:
             return np.zeros(count), np.zeros(count)
         d, vd = shape.rows(self.samples)   # (D, K)
         dd = np.abs(self.obstacle_d[None] - d)
-        overlap = dd < 0.5 * (ego_width + self.width[None])
-        half_width = body_half_width(ego_length, ego_width, vd, self.lowest_speed[None])
+        overlap = dd < self.reach[None]
+        # body_half_width(ego_length, ego_width, vd, self.lowest_speed[None]), its per-pair part made once
+        across = np.abs(vd)
+        half_width = 0.5 * (ego_length * across + self.along_width[None]) / np.sqrt(across * across
+                                                                                  + self.along_squared[None])
         sweep = 0.5 * window.dt * np.abs(self.obstacle_vd[None] - vd)
         contact = dd < half_width + self.half_width[None] + parameters.lateral_margin_m + sweep
         return overlap.astype(float) @ self.weighted.T, contact.astype(float) @ self.contact.T
@@ -428,6 +449,7 @@ class TransitionSearch:
         best: tuple[float, int, int, int, float] | None = None   # (cost, duration, delay, change, shortfall)
         fallback: tuple[float, float, int, int, int, float] | None = None  # fewest contacts, then cost
         evaluated = admissible = 0
+        shapes: dict[int, _Shape] = {}   # the evaluated durations' shapes on the window, by duration index
         for ti in ordered:
             if best is not None and float(bounds[ti].min()) >= best[0] and PRUNE:
                 break
@@ -449,7 +471,7 @@ class TransitionSearch:
             if not ok.any():
                 continue
             admissible += int(ok.sum())
-            shape = _Shape.of(pieces[ti], n, dt, shifts)
+            shape = shapes[ti] = _Shape.of(pieces[ti], n, dt, shifts)
             shortfall, contacts = longitudinal.combine(window, p, self.ego_length, self.ego_width, shape)
             evaluated += int(ok.sum())
             totals = bounds[ti] + p.lambda_ttc * shortfall
@@ -481,13 +503,12 @@ class TransitionSearch:
         terms = CostTerms(float(jerk_terms[ti]), p.lambda_ttc * shortfall_value, time_term, float(lon_terms[ci]),
                           shortfall_value)
         chosen = pieces[ti]
-        shape = _Shape.of(chosen, n, dt, [shifts[di]])
-        exact = evaluate(window, p, self.ego_length, self.ego_width, speed_s[ci][None], shape.delayed_d,
-                         speed_v[ci][None], shape.delayed_vd)
+        chosen_d = shapes[ti].d[np.maximum(np.arange(n) - shifts[di], 0)]   # its lateral offset, delayed
+        min_ttc = longitudinal.min_ttc(window, self.ego_width, ci, chosen_d)
         two = len(chosen) == 2
         status = ("bounded" if two and self.shape_is_bounded else "closed_form") if feasible else "infeasible"
         return Choice(delays[di], durations[ti], chosen, changes[ci], spec.speed_start_s, terms, feasible,
-                      float(exact.min_ttc[0]), evaluated, status=status, cost_history=[terms.total],
+                      min_ttc, evaluated, status=status, cost_history=[terms.total],
                       junction_ratio=chosen[0][0] / durations[ti] if two else math.nan)
 
     def window(self, spec: TransitionSpec) -> Window:
@@ -563,7 +584,7 @@ def _evaluate_pieces(pieces: list[Piece], times: np.ndarray, orders: tuple[int, 
         else:
             inside = (times >= start) & ((times <= end) if last else (times < end))
         u = (times[inside] - start) / duration
-        powers = u[:, None] ** _EXPONENTS[: c.size]
+        powers = np.vander(u, c.size, increasing=True)   # u^0 .. u^(size-1), by repeated products
         for slot, order in enumerate(orders):
             if order < c.size:
                 out[slot][inside] = powers[:, : c.size - order] @ (c[order:] * _DERIVATIVE_FACTORS[order, order: c.size]) \
@@ -577,7 +598,6 @@ def _evaluate_pieces(pieces: list[Piece], times: np.ndarray, orders: tuple[int, 
 
 
 _MAX_SIZE = 16  # coefficients of the highest-degree piece any planner makes (degree 15)
-_EXPONENTS = np.arange(_MAX_SIZE)
 _DERIVATIVE_FACTORS = np.array([[math.perm(i, order) for i in range(_MAX_SIZE)] for order in range(4)], dtype=float)
 
 
