@@ -19,8 +19,9 @@ import numpy as np
 import pytest
 
 from cosim.control import ControllerParameters, EgoController, LaneMission, LongitudinalParameters, MergeMission
-from cosim.control.controller import CREEP_SPEED_M_S, LANE_END_CHANGE_MARGIN_M
+from cosim.control.controller import CREEP_SPEED_M_S
 from cosim.control.gaps import FollowerModel, GapParameters, choose_gap, follower_braking
+from cosim.control.lateral_timing import LANE_END_CHANGE_MARGIN_M
 from cosim.control.longitudinal import cah_acceleration, idm_acceleration, leaders, next_speed
 from cosim.measures.following import car_following
 from cosim.planning import ObstacleState
@@ -570,7 +571,7 @@ def test_accept_margin_alone_decides_the_start_behind_an_accelerating_leader(mar
 # --- the planner in the loop ---------------------------------------------------------------------------------
 
 def test_the_loop_planner_leaves_timing_to_the_gap_selection_unless_asked() -> None:
-    from cosim.control.controller import loop_planner_parameters
+    from cosim.control.controller_parameters import loop_planner_parameters
     parameters = controller_parameters(20.0)
     loop = loop_planner_parameters(parameters)
     assert loop.start_delays_s == (0.0,) and loop.speed_changes_m_s == parameters.planner.speed_changes_m_s

@@ -211,7 +211,7 @@ def test_the_ttc_check_predicts_the_ego_slowing_behind_a_stopped_car_it_follows(
     check closes in at 1.8 m/s2 while the ego's outline still heads into the car: a finite TTC, 0.75 s with
     upright boxes, 3.6 s with the turned outline, whose heading takes it past the car); 15 m/s with the car
     8 m ahead cannot stop (37.5 m): TTC 0."""
-    from cosim.control.controller import check_times, ego_follow_motion, predicted_min_ttc
+    from cosim.control.plan_safety import check_times, ego_follow_motion, predicted_min_ttc
     from cosim.planning import ObstacleState, make_planner
     from cosim.planning.base import EgoState, PlanRequest
     from cosim.planning.manoeuvres import lane_change

@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from cosim.control.controller import predicted_min_ttc
+from cosim.control.plan_safety import predicted_min_ttc
 from cosim.control.outline_check import outline_following
 from cosim.planning.base import EgoState
 from cosim.planning.obstacles import ObstacleState

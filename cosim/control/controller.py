@@ -39,20 +39,20 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from cosim.control.gaps import GapChoice, GapParameters, alignment_acceleration, choose_gap, follower_braking
-from cosim.control.longitudinal import (HeadwayRelaxation, LongitudinalParameters, follow_rollout, idm_acceleration, leaders,
-                                        next_speed)
+from cosim.control.controller_parameters import ControllerParameters, loop_planner_parameters
+from cosim.control.gaps import GapChoice, alignment_acceleration, choose_gap, follower_braking
+from cosim.control.lateral_timing import (LANE_END_CHANGE_MARGIN_M, ROOM_SHARE, bounded_duration_s,
+                                          feasible_duration_s, room_limited_duration_s)
+from cosim.control.longitudinal import HeadwayRelaxation, LongitudinalParameters, idm_acceleration, leaders, next_speed
 from cosim.control.mission import LaneMission, Mission, route_lane
 from cosim.control.perception import AccelerationFilter, footprint, perceive, usable
-from cosim.control.styles import AdaptiveParameters, Style, StyleRuntime, candidate_path, settle_styles
-from cosim.errors import InputError, PlanningError
-from cosim.planning import EgoState, ObstacleState, PlannerParameters, PlanRequest, lane_change, make_planner
+from cosim.control.plan_safety import plan_ttc, predicted_min_ttc
+from cosim.control.step_log import ego_row
+from cosim.control.styles import StyleRuntime, candidate_path
+from cosim.errors import PlanningError
+from cosim.planning import EgoState, ObstacleState, PlanRequest, lane_change, make_planner
 from cosim.planning.base import Planner
-from cosim.planning.obstacles import predict, predict_many
-from cosim.control.outline_check import outline_following
 from cosim.planning.trajectory import Trajectory
-from cosim.schema import EGO_STEP_COLUMNS, EGO_STYLE_COLUMNS
-from cosim.sumo.constants import EGO_MAX_SPEED_LAT_M_S
 from cosim.sumo.kernel import NeighbourState, SimulationKernel, VehicleState, lane_centre_offset
 
 RECENTRE_TOLERANCE_M = 0.05  # [m] without a plan, an ego further than this from its lane centre re-centres
@@ -66,73 +66,14 @@ STOP_SIMULATION_STEPS = 200  # the simulated lateral stop (lateral_stop) gives u
 SIDESWIPE_LOOKAHEAD_S = 0.5  # [s] a vehicle coming alongside this long after a lateral stop would end counts
 RATE_EASE_SHARE = 0.5  # [-] of j dt^3: how much the rise of a plan's clock rate may change per step near rate 1
 CLOCK_RATE_ACCEL_M_S2 = 0.5  # [m/s2] lateral acceleration a plan's clock may add per step as its rate rises
-LANE_END_CHANGE_MARGIN_M = 1.0  # [m] during a manoeuvre at a lane end the ego may drive to this short of it
-DURATION_STEP_S = 0.25  # [s] a bounded manoeuvre's duration grows in these steps until it keeps the bounds
-MAX_DURATION_STEPS = 40  # at most 10 s longer than the nominal
 INSIDE_MIN_TOLERANCE_M = 0.2  # [m] smallest tolerance of "the body is inside the target lane" (narrow lanes)
 LANE_WIDTH_FALLBACK_M = 3.2  # [m] lane width assumed when no normal edge is known
-INSIDE_PHASE = 0.64  # [-] phase u of a rest-to-rest quintic at which it has covered 78 % of the way (3.2 m
-#                      lane, 1.8 m body: the body is inside the target lane)
-RUNNING_GAP_SHARE = 0.5  # [-] a running change keeps to this share of min_gap_m (acceptance: all of it)
-QUEUE_SPEED_M_S = 5.0  # [m/s] a vehicle behind the ego slower than this is predicted at constant speed
 LATERAL_CLEARANCE_M = 0.3  # [m] the lateral motion pauses rather than come closer to a vehicle alongside
 FITTING_PLANNER = "quintic"  # the closed-form rest-to-rest quintic: exactly the requested duration
-ROOM_SHARE = 0.8  # [-] a change out of an ending lane plans to be inside the target lane within this share
-#                    of the room left
 JUNCTION_JERK_SHARE = 5.0 / 6.0  # [-] of j dt^3: a replan starts from the plan's state if its first move keeps
 #                                  the third difference within this (a plan at its bound j: 5/6 j dt^3)
 MIN_PLANNING_SPEED_M_S = 0.5  # [m/s] below this the ego does not start or replan a lateral manoeuvre (except
 #                               to leave a lane that ends: a stuck merger plans as if at this speed)
-
-
-@dataclass(frozen=True)
-class ControllerParameters:
-    """Controller settings (units in the comments); planner and speed-controller parameters nested."""
-
-    planner: PlannerParameters = field(default_factory=PlannerParameters)
-    longitudinal: LongitudinalParameters = field(default_factory=LongitudinalParameters)
-    lane_change_duration_s: float = 4.0     # [s] nominal duration of one lane change
-    replan_interval_s: float = 1.0          # [s] periodic replanning during a change
-    min_replan_duration_s: float = 1.5      # [s] a replanned change takes at least this long; periodic
-                                            # replans stop when less than this remains
-    gap_retry_interval_s: float = 0.0       # [s] wait between refused gap acceptances (0 = every step)
-    check_after_s: float = 1.0              # [s] the TTC check runs this long past the plan's end
-    min_gap_m: float = 3.0                  # [m] a plan whose bumper gap to a laterally overlapping vehicle
-                                            # drops below this is unsafe whatever its TTC
-    accept_margin_s: float = 0.5            # [s] a change starts only if its predicted TTC >= T_safe + this;
-                                            # it is abandoned below T_safe (hysteresis against flip-flopping)
-    check_step_s: float = 0.1               # [s] sampling of the TTC check
-    acceleration_filter_s: float = 1.0      # [s] time constant of the neighbours' acceleration smoothing
-    neighbour_radius_m: float = 150.0       # [m] perception range around the ego's centre
-    max_lateral_speed_m_s: float = EGO_MAX_SPEED_LAT_M_S  # [m/s] handed to SimulationKernel.take_over
-    speed_limit_factor: float = 0.9         # [-] desired speed = min(longitudinal desired, factor x limit)
-    respect_right_of_way_m: float = 50.0   # [m] SUMO's right of way and signals cap the ego's speed this close
-                                           # to the end of its lane and on internal (junction) edges; 0 = never
-    gaps: GapParameters = field(default_factory=GapParameters)  # gap selection and acceptance (MOBIL)
-    planner_chooses_timing: bool = False    # False: the gap selection decides when a change starts, so the
-                                            # planner's start-delay search is off in the loop (it still
-                                            # chooses duration, shape and a speed change that keeps the plan
-                                            # collision-free, and refuses colliding plans; the executed
-                                            # speed is the speed controller's, which also slows behind leaders)
-    # driving styles (cosim/control/styles.py, docs/styles.md): "" = none (the values above as written), a
-    # style's name (its T_safe, min gap, duration and comfort bounds replace those above), or "adaptive"
-    style: str = ""
-    styles: dict[str, Style] = field(default_factory=dict)  # bundled styles' changes and new styles
-    adaptive: AdaptiveParameters = field(default_factory=AdaptiveParameters)
-
-    def __post_init__(self) -> None:
-        settle_styles(self)  # driving styles: resolved, a fixed style's values in the fields (styles.py)
-        for name in ("lane_change_duration_s", "replan_interval_s", "min_replan_duration_s", "check_step_s",
-                     "speed_limit_factor", "acceleration_filter_s",
-                     "neighbour_radius_m", "max_lateral_speed_m_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0):
-                raise InputError(f"expected a positive finite number, got {value!r}", field=name)
-        for name in ("gap_retry_interval_s", "check_after_s", "respect_right_of_way_m", "accept_margin_s",
-                     "min_gap_m"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value >= 0):
-                raise InputError(f"expected a finite number >= 0, got {value!r}", field=name)
 
 
 @dataclass
@@ -191,17 +132,6 @@ class ActivePlan:
                              tolerance_m)
 
 
-def feasible_duration_s(nominal_s: float, lateral_distance_m: float, speed_m_s: float,
-                        planner: PlannerParameters) -> float:
-    """Lane-change duration [s]: the nominal one, lengthened so that the closed-form quintic over it meets
-    the lateral-acceleration bound (peak 5.7735 D / T^2) and, at low speed, the curvature bound (peak
-    about 5.7735 D / (T v)^2); 10 % headroom for the optimiser."""
-    distance = abs(lateral_distance_m)
-    by_acceleration = math.sqrt(5.7735 * distance / planner.max_lat_acc_m_s2)
-    by_curvature = math.sqrt(5.7735 * distance / planner.max_curvature_1_m) / max(speed_m_s, 1e-3)
-    return max(nominal_s, 1.1 * by_acceleration, 1.1 * by_curvature)
-
-
 def inside_time_s(trajectory: Trajectory, from_s: float, target_d_m: float, tolerance_m: float) -> float:
     """Plan time [s] from plan time ``from_s`` until d(t) is within ``tolerance_m`` [m] of ``target_d_m``
     (41 samples to the plan's end); the time to the end if it never is."""
@@ -209,22 +139,6 @@ def inside_time_s(trajectory: Trajectory, from_s: float, target_d_m: float, tole
     times = np.linspace(from_s, end, 41)
     inside = np.abs(np.asarray(trajectory.d(times), dtype=float) - target_d_m) <= tolerance_m
     return float(times[np.argmax(inside)] - from_s) if inside.any() else end - from_s
-
-
-def quintic_peaks(distance_m: float, speed_m_s: float, acceleration_m_s2: float,
-                  duration_s: float) -> tuple[float, float]:
-    """Peak |jerk| [m/s3] and |acceleration| [m/s2] of the quintic from (0, ``speed_m_s``,
-    ``acceleration_m_s2``) to (``distance_m``, 0, 0) over ``duration_s`` [s] (101 samples)."""
-    t = duration_s
-    d, v, a = distance_m, speed_m_s, acceleration_m_s2
-    # d(t) = v t + a/2 t^2 + c3 t^3 + c4 t^4 + c5 t^5 with d(T) = D, d'(T) = 0, d''(T) = 0
-    c3 = (20 * d - (12 * v * t) - 3 * a * t * t) / (2 * t ** 3)
-    c4 = (-30 * d + 16 * v * t + 3 * a * t * t) / (2 * t ** 4)
-    c5 = (12 * d - 6 * v * t - a * t * t) / (2 * t ** 5)
-    u = np.linspace(0.0, t, 101)
-    acc = a + 6 * c3 * u + 12 * c4 * u ** 2 + 20 * c5 * u ** 3
-    jerk = 6 * c3 + 24 * c4 * u + 60 * c5 * u ** 2
-    return float(np.max(np.abs(jerk))), float(np.max(np.abs(acc)))
 
 
 def exit_deceleration(speed_m_s: float, room_m: float, inside_s: float) -> float:
@@ -282,91 +196,6 @@ def lateral_stop(last_m: float, before_m: float, dt: float, jerk_m_s3: float) ->
         time_s += dt
         distance_m += last
     return time_s, distance_m, 0.0 if first is None else first
-
-
-def check_times(start_s: float, end_s: float, step_s: float) -> np.ndarray:
-    """The TTC check's sample times [s] (plan time) from ``start_s`` to ``end_s`` in steps of ``step_s``."""
-    return np.arange(start_s, end_s + 0.5 * step_s, step_s)
-
-
-def ego_follow_motion(trajectory: Trajectory, obstacles: tuple[ObstacleState, ...], ego: EgoState, *,
-                      start_s: float, end_s: float, step_s: float, d_shift_m: float,
-                      parameters: LongitudinalParameters, max_speed_m_s: float,
-                      max_braking_m_s2: float) -> tuple[np.ndarray, np.ndarray]:
-    """The ego's (s [m], speed [m/s]) on :func:`check_times` as its speed controller drives it along the
-    plan's d(t) + ``d_shift_m`` behind the predicted obstacles (:func:`follow_rollout`): it slows behind a
-    queue ahead instead of driving into it at its present acceleration (measured: a change out of an
-    acceleration lane with a stopped car 48 m ahead, the ego at 6-8 m/s and +1.8 m/s2, aborted because the
-    constant-acceleration prediction ran into that car)."""
-    times = check_times(start_s, end_s, step_s)
-    motions = [predict(o, times - start_s) for o in obstacles]
-
-    def stack(field: str) -> np.ndarray:
-        return np.array([np.asarray(getattr(m, field), dtype=float) for m in motions]).reshape(len(motions), len(times))
-
-    ego_d = np.asarray(trajectory.d(times), dtype=float) + d_shift_m
-    return follow_rollout(ego.speed, times - start_s, ego_d, ego.length, ego.width, stack("s"), stack("d"),
-                          stack("vs"), np.array([o.length for o in obstacles]),
-                          np.array([o.width for o in obstacles]), parameters,
-                          max_speed_m_s=max_speed_m_s, max_braking_m_s2=max_braking_m_s2)
-
-
-def predicted_min_ttc(trajectory: Trajectory, obstacles: tuple[ObstacleState, ...], ego: EgoState,
-                      *, start_s: float, end_s: float, step_s: float, d_shift_m: float = 0.0,
-                      min_gap_m: float = 0.0, ego_accel_m_s2: float = 0.0,
-                      ego_max_speed_m_s: float = 70.0,
-                      ego_motion: tuple[np.ndarray, np.ndarray] | None = None,
-                      followed: frozenset[str] = frozenset()) -> float:
-    """Minimum car-following TTC [s] between turned outlines (:mod:`cosim.control.outline_check`, the
-    measures' definition) of the plan from plan time ``start_s`` to
-    ``end_s`` [s] against every obstacle; the ego moves from ``s = 0`` at ``start_s`` with its speed and
-    constant acceleration ``ego_accel_m_s2`` [m/s2] (clipped at standstill and at ``ego_max_speed_m_s``
-    [m/s], the fastest the speed controller will drive it) along the
-    plan's d(t) + ``d_shift_m``; obstacles from time ``start_s`` on are predicted from their state at
-    ``start_s``. For a vehicle the ego does not overlap laterally at ``start_s`` (one in another lane), a
-    later overlapping bumper gap below ``min_gap_m`` [m] counts as TTC 0: a vehicle just ahead that pulls
-    away has an infinite TTC, but the ego must not cut in 1 m behind it.
-    ``ego_motion``: the ego's (s [m], speed [m/s]) on the grid :func:`check_times` instead (the speed
-    controller's rollout, :func:`ego_follow_motion`); obstacles named in ``followed`` (leaders the speed
-    controller follows) count only where the bodies would touch (TTC 0).
-    +inf when there are no obstacles or no conflict."""
-    if not obstacles or end_s <= start_s:
-        return math.inf
-    times = check_times(start_s, end_s, step_s)
-    if ego_motion is None:
-        constant = predict(ObstacleState(s=0.0, d=0.0, speed=ego.speed, acceleration=ego_accel_m_s2,
-                                         length=ego.length, width=ego.width,
-                                         max_speed=max(ego_max_speed_m_s, ego.speed)), times - start_s)
-        ego_motion = (np.asarray(constant.s, dtype=float), np.asarray(constant.vs, dtype=float))
-    ego_s, ego_vs = ego_motion
-    ego_d = np.asarray(trajectory.d(times), dtype=float) + d_shift_m
-    ego_vd = np.asarray(trajectory.d(times, 1), dtype=float)
-    obstacle_s, obstacle_d, obstacle_vs, obstacle_vd = predict_many(obstacles, times - start_s)   # (m, n)
-    lengths = np.array([[o.length] for o in obstacles])
-    widths = np.array([[o.width] for o in obstacles])
-    following = outline_following(ego_s[None], ego_d[None], ego_vs[None], ego_vd[None], ego.length, ego.width,
-                                  obstacle_s, obstacle_d, obstacle_vs, obstacle_vd, lengths, widths)
-    ttc = following.ttc_s
-    if min_gap_m > 0.0:   # a vehicle not overlapping at the start: a later overlap closer than min_gap_m
-        tight = ~following.overlap[:, :1] & following.overlap & (following.gap_m < min_gap_m)
-        ttc = np.where(tight, 0.0, ttc)
-    # a leader the speed controller follows: a conflict only where the bodies would touch although the ego
-    # brakes as the prediction allows (its TTC is the car following's, not the manoeuvre's)
-    is_followed = np.array([o.name in followed for o in obstacles])[:, None]
-    touching = following.overlap & (following.gap_m <= 0.0)
-    ttc = np.where(is_followed, np.where(touching, 0.0, np.inf), ttc)
-    return float(np.min(ttc))
-
-
-def loop_planner_parameters(parameters: ControllerParameters) -> PlannerParameters:
-    """The planner parameters the controller plans with: the scenario's, with the planner's start-delay
-    search off unless ``planner_chooses_timing`` (the gap selection decides when in the loop). The speed
-    search stays on: a plan at constant speed would be judged as rear-ending every slower car ahead within
-    its window (measured: 184 of 208 plans "colliding" at 2000 veh/h/lane on the ramp), while the ego's
-    speed controller does slow down behind them."""
-    if parameters.planner_chooses_timing:
-        return parameters.planner
-    return parameters.planner.replace(start_delays_s=(0.0,))
 
 
 class EgoController:
@@ -779,16 +608,6 @@ class EgoController:
             cap = min(cap, -b_dt + math.sqrt(b_dt * b_dt + target * target + 2.0 * b * max(distance, 0.0)))
         return cap
 
-    @staticmethod
-    def _follower_acceleration(obstacle: ObstacleState) -> float:
-        """[m/s2] the acceleration a vehicle behind the ego is predicted with (see :meth:`_plan_ttc`)."""
-        return 0.0 if obstacle.speed < QUEUE_SPEED_M_S else max(obstacle.acceleration, 0.0)
-
-    @staticmethod
-    def _own_follower(obstacle: ObstacleState, ego: EgoState) -> bool:
-        """Whether ``obstacle`` is behind the ego and overlaps it laterally now (a follower in its lane)."""
-        return obstacle.s < 0.0 and abs(obstacle.d - ego.d) < 0.5 * (obstacle.width + ego.width)
-
     def _sideswipe_risk(self, vehicle: VehicleState, neighbours: tuple[NeighbourState, ...], now: float,
                         dt: float, rate: float = 1.0) -> str | None:
         """``"beside"`` when even the next move of a jerk-limited lateral stop (:func:`lateral_stop`, at most
@@ -911,48 +730,13 @@ class EgoController:
 
     def _plan_ttc(self, trajectory: Trajectory, obstacles: tuple[ObstacleState, ...], ego: EgoState,
                   start_s: float, d_shift_m: float = 0.0, *, running: bool = False) -> float:
-        """Predicted minimum TTC [s] of a plan from plan time ``start_s`` [s] (:func:`predicted_min_ttc`).
-        The ego's motion over the plan is its speed controller's (:func:`ego_follow_motion`: the IDM behind
-        the predicted vehicles ahead that overlap it along the plan, braking at most ``stop_decel_m_s2``);
-        the leaders it follows now (ahead, overlapping it laterally) count only where the bodies would
-        touch, their car-following TTC is the speed controller's business, not the manoeuvre's. The same rule
-        accepts a change and judges it while it runs, so only a change of the traffic flips the decision.
-        A change that runs (``running``) keeps to ``RUNNING_GAP_SHARE`` x ``min_gap_m`` (hysteresis, as
-        T_safe + ``accept_margin_s`` vs T_safe: a queue creeping up behind a zipper merger must not make it
-        abort at once); behind the ego, a vehicle slower than ``QUEUE_SPEED_M_S`` needs only the share
-        speed / ``QUEUE_SPEED_M_S`` of it. Vehicles behind the ego are predicted with their acceleration clipped at 0 (no
-        further braking),
-        and at constant speed when slower than ``QUEUE_SPEED_M_S`` (a queue creeping behind the ego reacts to
-        it; extrapolating its creep over a long plan made every zipper attempt look unsafe);
-        a follower already in the ego's lane (behind it and overlapping it laterally now) is left out: a
-        manoeuvre that moves the ego away from it creates no conflict with it (it must keep its distance
-        whatever the ego does, and does, as SUMO sees the ego in that lane until its centre leaves)."""
+        """Predicted minimum TTC [s] of a plan from plan time ``start_s`` [s] with the ego driven by its speed
+        controller at this step's parameters (:func:`cosim.control.plan_safety.plan_ttc`); a ``running``
+        change keeps to a share of ``min_gap_m``."""
         p = self.parameters
-        # a vehicle behind the ego is not predicted to brake on (it may be queueing and go again: a braking
-        # follower that then accelerates drove into a creeping merger); one ahead keeps its acceleration
-        obstacles = tuple(o if o.s >= 0.0 else replace(o, acceleration=self._follower_acceleration(o))
-                          for o in obstacles if not self._own_follower(o, ego))
-        min_gap = p.min_gap_m * (RUNNING_GAP_SHARE if running else 1.0)
-        # a slow vehicle behind (a queue) needs a gap in proportion to its speed: it car-follows the ego
-        # and can stop within it (at QUEUE_SPEED_M_S and above, all of min_gap_m)
-        groups: dict[float, list[ObstacleState]] = {}
-        for o in obstacles:
-            share = min(1.0, o.speed / QUEUE_SPEED_M_S) if o.s < 0.0 else 1.0
-            groups.setdefault(min_gap * share, []).append(o)
-        if not groups:
-            return math.inf
-        end_s = trajectory.end_time + p.check_after_s
-        longitudinal = self._longitudinal_now
-        motion = ego_follow_motion(trajectory, obstacles, ego, start_s=start_s, end_s=end_s, step_s=p.check_step_s,
-                                   d_shift_m=d_shift_m, parameters=longitudinal,
-                                   max_speed_m_s=self._ego_ceiling_m_s, max_braking_m_s2=longitudinal.stop_decel_m_s2)
-        ego_d = float(trajectory.d(start_s)) + d_shift_m
-        followed = frozenset(o.name for o in obstacles
-                             if o.s > 0.0 and abs(o.d - ego_d) < 0.5 * (o.width + ego.width))
-        return min(predicted_min_ttc(trajectory, tuple(group), ego, start_s=start_s, min_gap_m=gap, end_s=end_s,
-                                     step_s=p.check_step_s, d_shift_m=d_shift_m, ego_motion=motion,
-                                     followed=followed)
-                   for gap, group in groups.items())
+        return plan_ttc(trajectory, obstacles, ego, start_s, d_shift_m, running=running, min_gap_m=p.min_gap_m,
+                        check_after_s=p.check_after_s, check_step_s=p.check_step_s,
+                        longitudinal=self._longitudinal_now, max_speed_m_s=self._ego_ceiling_m_s)
 
     def _next_lane(self, vehicle: VehicleState, target: int) -> int | None:
         """The next lane towards lane ``target`` (one lane per manoeuvre); None when the edge lacks it."""
@@ -1009,7 +793,8 @@ class EgoController:
                                            self.parameters.planner)
             room = math.inf
             if lane_ending:
-                duration = self._room_limited(duration, target_d - offset, ego.speed, lane_ends[reference])
+                duration = room_limited_duration_s(duration, target_d - offset, ego.speed, lane_ends[reference],
+                                                   self.parameters.planner)
                 room = lane_ends[reference] - LANE_END_CHANGE_MARGIN_M
             trajectory, ttc = self._plan_to(ego, obstacles, target_d, duration, room_m=room,
                                             inside_tolerance_m=self._inside_tolerance(vehicle))
@@ -1052,10 +837,10 @@ class EgoController:
         ego = self._ego(vehicle, offset, self._lateral_state(vehicle, now), lane_ending=lane_ending)
         widths = self.kernel.lane_widths(vehicle.edge_id)
         try:
-            duration = self._bounded_duration(given_up - offset, ego)
+            duration = bounded_duration_s(given_up - offset, ego, p.lane_change_duration_s, p.planner)
             room = math.inf
             if lane_ending:
-                duration = self._room_limited(duration, given_up - offset, ego.speed, lane_end)
+                duration = room_limited_duration_s(duration, given_up - offset, ego.speed, lane_end, p.planner)
                 room = lane_end - LANE_END_CHANGE_MARGIN_M
             trajectory, ttc = self._plan_to(ego, obstacles, given_up, duration, room_m=room,
                                             inside_tolerance_m=self._inside_tolerance(vehicle))
@@ -1102,37 +887,6 @@ class EgoController:
         if speed * last <= 0.0:
             speed = last / dt
         return speed, acceleration
-
-    def _room_limited(self, duration_s: float, lateral_distance_m: float, speed_m_s: float,
-                      lane_end_m: float) -> float:
-        """A change out of an ending lane ``lane_end_m`` [m] ahead at ``speed_m_s`` [m/s]: short enough that
-        the body is inside the target lane (at phase ``INSIDE_PHASE``) within ``ROOM_SHARE`` of the room
-        left to the exit point,
-        but never shorter than the lateral-acceleration bound allows (curvature yields first: near the end
-        of the lane a tighter curve beats standing still)."""
-        room = lane_end_m - LANE_END_CHANGE_MARGIN_M
-        by_room = ROOM_SHARE * max(room, 0.0) / (INSIDE_PHASE * max(speed_m_s, 1e-3))
-        by_acceleration = 1.1 * math.sqrt(5.7735 * abs(lateral_distance_m) / self.parameters.planner.max_lat_acc_m_s2)
-        return max(min(duration_s, by_room), by_acceleration)
-
-    def _bounded_duration(self, lateral_distance_m: float, ego: EgoState, *,
-                          nominal_s: float | None = None) -> float:
-        """Duration [s] of a manoeuvre over ``lateral_distance_m`` [m] from the ego's lateral state: the
-        nominal one (``nominal_s``, default ``lane_change_duration_s``; an abort uses the short
-        ``min_replan_duration_s``, so that the lateral speed it carries takes it little further), lengthened
-        for the lateral-acceleration and curvature bounds (:func:`feasible_duration_s`) and until the
-        closed-form quintic from the ego's lateral speed and acceleration to rest keeps the planner's
-        lateral jerk and acceleration bounds (:func:`quintic_peaks`), in steps of ``DURATION_STEP_S``."""
-        p = self.parameters
-        nominal = p.lane_change_duration_s if nominal_s is None else nominal_s
-        duration = feasible_duration_s(nominal, lateral_distance_m, ego.speed, p.planner)
-        for _ in range(MAX_DURATION_STEPS):
-            jerk, acceleration = quintic_peaks(lateral_distance_m, ego.lateral_speed, ego.lateral_acceleration,
-                                               duration)
-            if jerk <= p.planner.max_lat_jerk_m_s3 and acceleration <= p.planner.max_lat_acc_m_s2:
-                break
-            duration += DURATION_STEP_S
-        return duration
 
     def _recentre(self, vehicle, neighbours, offset: float, now: float) -> tuple[bool, bool]:
         """Plan back to the centre of the current lane when the ego is off it without a plan (a change that
@@ -1184,8 +938,8 @@ class EgoController:
             lane_width = self.kernel.lane_widths(vehicle.edge_id)[plan.reference_lane_index]
             if ttc < self.t_safe_s and abs(offset - plan.origin_d_m) < 0.5 * lane_width:
                 back, back_ttc = self._plan_to(ego, obstacles, plan.origin_d_m,
-                                               self._bounded_duration(plan.origin_d_m - offset, ego,
-                                                                      nominal_s=p.min_replan_duration_s))
+                                               bounded_duration_s(plan.origin_d_m - offset, ego,
+                                                                  p.min_replan_duration_s, p.planner))
                 if back_ttc > ttc:
                     trajectory, destination, given_up = back, plan.origin_d_m, plan.target_d_m
         except PlanningError:
@@ -1243,20 +997,5 @@ class EgoController:
                        replanned=replanned, fallback=fallback, driving_style=self.styles.current)
 
 
-def ego_row(vehicle: VehicleState, time_s: float, *, route_d_m: float, plan_d_m: float, planner_state: str,
-            replanned: bool = False, fallback: bool = False, driving_style: str = "") -> dict[str, object]:
-    """One row of the per-step ego table (``cosim.schema.EGO_STEP_COLUMNS`` + ``EGO_STYLE_COLUMNS``)."""
-    values: dict[str, object] = {
-        "time_s": time_s, "x_m": vehicle.x_m, "y_m": vehicle.y_m, "heading_rad": vehicle.heading_rad,
-        "speed_m_s": vehicle.speed_m_s, "accel_m_s2": vehicle.accel_m_s2, "length_m": vehicle.length_m,
-        "width_m": vehicle.width_m, "edge_id": vehicle.edge_id, "lane_index": vehicle.lane_index,
-        "lane_pos_m": vehicle.lane_pos_m, "lateral_offset_m": vehicle.lateral_offset_m,
-        "route_d_m": route_d_m, "plan_d_m": plan_d_m, "planner_state": planner_state,
-        "replanned": int(replanned), "planner_fallback": int(fallback), "driving_style": driving_style,
-    }
-    return {name: values[name] for name in EGO_STEP_COLUMNS + EGO_STYLE_COLUMNS}
-
-
 __all__ = ["ActivePlan", "ControllerParameters", "EgoController", "LaneMission", "Mission", "ego_row",
-           "feasible_duration_s",
-           "predicted_min_ttc"]
+           "feasible_duration_s", "loop_planner_parameters", "predicted_min_ttc"]
