@@ -19,10 +19,10 @@ import numpy as np
 import pytest
 
 from cosim.control import ControllerParameters, EgoController, LaneMission, LongitudinalParameters, MergeMission
-from cosim.control.controller import CREEP_SPEED_M_S
 from cosim.control.gaps import FollowerModel, GapParameters, choose_gap, follower_braking
 from cosim.control.lateral_timing import LANE_END_CHANGE_MARGIN_M
 from cosim.control.longitudinal import cah_acceleration, idm_acceleration, leaders, next_speed
+from cosim.control.plan_clock import CREEP_SPEED_M_S
 from cosim.measures.following import car_following
 from cosim.planning import ObstacleState
 from cosim.sumo.fake_kernel import FakeKernel, FakeRoad
@@ -695,7 +695,7 @@ def test_exit_deceleration_and_speed_cap_closed_forms() -> None:
     """exit_deceleration: covering ``room`` in ``inside`` s from v at constant deceleration a is
     v T - a T^2 / 2 = room; when that would stop the ego first (v - a T < 0), the stop within the room,
     a = v^2 / (2 room). exit_speed_cap: one step of that deceleration, never above the braking cap."""
-    from cosim.control.controller import exit_deceleration, exit_speed_cap
+    from cosim.control.speed_command import exit_deceleration, exit_speed_cap
     assert exit_deceleration(5.0, 20.0, 3.0) == 0.0                    # 15 m in 3 s fits
     a = exit_deceleration(5.62, 4.91, 1.22)
     assert 5.62 * 1.22 - 0.5 * a * 1.22 ** 2 == pytest.approx(4.91)     # covers exactly the room
@@ -751,7 +751,7 @@ def test_at_the_very_end_of_an_ending_lane_the_change_runs_from_rest_at_a_bounde
     searching planner too: no change from rest keeps its curvature bound, and it failed at every step (as
     in the grid: ramp 1600 veh/h/lane, seed 25, in "hold" 1 m before the exit point for 43 s) until such a
     plan became the closed-form quintic, run time-stretched."""
-    from cosim.control.controller import STANDSTILL_LATERAL_SPEED_M_S
+    from cosim.control.active_plan import STANDSTILL_LATERAL_SPEED_M_S
     lane_end = 300.0
     kernel = road(lane_end_m=((0, lane_end),))
     add(kernel, "ego", 0, lane_end - LANE_END_CHANGE_MARGIN_M, 0.0)
@@ -841,11 +841,11 @@ def test_a_car_alongside_stops_the_lateral_motion_at_the_jerk_bound_and_is_never
 
 
 def test_the_simulated_lateral_stop_matches_its_recursion_and_covers_an_accelerating_ego() -> None:
-    """lateral_stop runs the recursion of _lateral_stop_rate: from rest nothing; from a constant 1 m/s
+    """lateral_stop runs the recursion of PlanClock.lateral_stop_rate: from rest nothing; from a constant 1 m/s
     (moves of 0.1 m) the acceleration falls by j dt per step, so the first move is 0.1 - j dt^3 = 0.094 m;
     an ego still accelerating sideways needs more distance than one at constant speed (and more than the
     closed form 0.5 v 2 sqrt(v / j) / 0.7 at 1.3 m/s and +1.5 m/s2)."""
-    from cosim.control.controller import STOP_PROFILE_SHARE, lateral_stop
+    from cosim.control.plan_clock import STOP_PROFILE_SHARE, lateral_stop
     assert lateral_stop(0.0, 0.0, DT_S, 6.0) == (0.0, 0.0, 0.0)
     _, steady_m, first = lateral_stop(0.1, 0.1, DT_S, 6.0)
     assert first == pytest.approx(0.1 - 6.0 * DT_S ** 3)
