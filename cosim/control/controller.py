@@ -14,22 +14,34 @@ Decision rules (states are the ``planner_state`` values):
 
 * ``keep``: the mission lane is reached (or cannot be planned now); hold the centre of the current lane.
 * ``yield``: the mission needs a lane change but gap acceptance refused it: the candidate plan's predicted
-  car-following TTC against every obstacle (constant-acceleration prediction, ego at constant speed)
-  drops below ``T_safe`` somewhere over the plan and ``check_after_s`` beyond. Keep the lane, retry later.
+  minimum car-following TTC (:mod:`cosim.control.plan_safety`: obstacles predicted at constant
+  acceleration, the ego driven along the plan by its speed controller) is below ``T_safe`` +
+  ``accept_margin_s`` somewhere over the plan and ``check_after_s`` beyond, or the new follower would have
+  to brake harder than ``gaps.safe_braking_m_s2``, or a change out of an ending lane would need braking
+  harder than ``stop_decel_m_s2``. Keep the lane, retry later (every ``gap_retry_interval_s``).
 * ``lane_change``: follow the plan to the next lane towards the mission lane (one lane per manoeuvre).
   Replan every ``replan_interval_s`` and whenever the current plan's predicted TTC falls below ``T_safe``;
   if the replanned change is unsafe too and the ego's centre has not yet left the reference lane, the
   return to the reference lane centre is planned as well and the one with the larger minimum TTC is taken.
-* ``abort``: following such a return plan.
+* ``abort``: following such a return plan; the given-up change starts again from the present lateral state
+  as soon as it is acceptable again (where the lane the abort returns to ends, also at rest).
 * ``recentre``: following a plan back to the centre of the current lane, made when the ego is off it
   without a plan (a change that ended on a junction's internal lane, which holds the lateral position).
-* ``hold``: the running plan's clock slows down with the speed (rate v / ``CREEP_SPEED_M_S``) and stops at
-  rest, so the ego keeps its lateral position, while it drives slower than ``CREEP_SPEED_M_S`` (SUMO turns a body that moves sideways at rest across the road; below
-  ``MIN_PLANNING_SPEED_M_S`` it cannot replan either, e.g. queued at the end of an acceleration lane).
+* ``hold``: the running plan's clock (:mod:`cosim.control.plan_clock`) slows down with the speed (rate
+  v / ``CREEP_SPEED_M_S``) and stops at rest, so the ego keeps its lateral position, while it drives slower
+  than ``CREEP_SPEED_M_S`` (SUMO turns a body that moves sideways at rest across the road; below
+  ``MIN_PLANNING_SPEED_M_S`` it cannot replan either, e.g. queued at the end of an acceleration lane); the
+  clock also stops for a vehicle alongside on the side the ego moves to.
 
 A :class:`cosim.errors.PlanningError` from the planner is a *fallback*: when starting a change the ego keeps
 its lane (``keep`` this step, retry later); during a change it continues the plan it has. Both are counted
 in ``planner_fallbacks`` and flagged in the step's ``planner_fallback`` column.
+
+This module decides; its parts live beside it: the settings (:mod:`cosim.control.controller_parameters`),
+the plan followed (:mod:`cosim.control.active_plan`) and its clock (:mod:`cosim.control.plan_clock`), the
+manoeuvre durations (:mod:`cosim.control.lateral_timing`), the plan's TTC check
+(:mod:`cosim.control.plan_safety`), the speed command (:mod:`cosim.control.speed_command`) and the logged
+row (:mod:`cosim.control.step_log`).
 """
 
 from __future__ import annotations
