@@ -879,15 +879,17 @@ def test_the_commanded_deceleration_never_exceeds_the_emergency_limit() -> None:
 # --- measured dense-ramp runs -------------------------------------------------------------------------------
 
 @pytest.mark.sumo
-@pytest.mark.parametrize(("density", "seed"), [(1600.0, 24), (2000.0, 1), (2000.0, 14)])
+@pytest.mark.parametrize(("density", "seed"), [(1600.0, 24), (1600.0, 25), (2000.0, 1), (2000.0, 14)])
 def test_measured_dense_ramp_runs_merge_within_the_comfort_bounds(tmp_path, density: float, seed: int) -> None:
     """Runs of issue 14's 30-seed grid: at commit 15e7970 ramp 1600 veh/h/lane seed 24 merged with an
     executed peak lateral jerk of 126 m/s3 (a creeping change stopped in one step by a car coming
     alongside), ramp 2000 seed 1 never merged (a change resumed at rest failed the planner's curvature
     bound at every step); at 41b3a00 ramp 2000 seed 14 aborted a change back into the acceleration lane
     30 m before its stop point, accelerated while its centre was in the other lane, was stopped from
-    14.8 m/s in 0.2 s (-99 m/s2, 28.8 m/s3) and, at rest straddling the line, was hit from behind. Now
-    all three merge without collision within the planner's 6 m/s3."""
+    14.8 m/s in 0.2 s (-99 m/s2, 28.8 m/s3) and, at rest straddling the line, was hit from behind; at
+    30aee52 ramp 1600 seed 25, creeping out of the acceleration lane at rest at 0.14 m/s sideways, was
+    stopped in one step for a car reaching alongside from behind (14.0 m/s3). Now all four merge without
+    collision within the planner's 6 m/s3."""
     from cosim.experiment.runner import RunSpec, run
     summary = run(RunSpec("ramp", planner="ttc-double-quintic", density_veh_h_lane=density, seed=seed,
                           duration_s=150.0), tmp_path / "run").summary

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from cosim.control.active_plan import ActivePlan
+from cosim.control.active_plan import STANDSTILL_LATERAL_SPEED_M_S, ActivePlan
 from cosim.control.perception import footprint
 from cosim.sumo.kernel import NeighbourState, VehicleState
 
@@ -105,7 +105,10 @@ class PlanClock:
           at least at the constant rate that keeps its peak lateral speed at STANDSTILL_LATERAL_SPEED_M_S, as
           SUMO's drivers change lanes there from rest (else it could never progress: measured, an ego in
           "hold" 1.1 m before the end of the acceleration lane to the end of the run);
-        * a vehicle alongside on the side the ego moves to closer than LATERAL_CLEARANCE_M stops it;
+        * a vehicle alongside on the side the ego moves to closer than LATERAL_CLEARANCE_M stops it, in one
+          step; from no more than STANDSTILL_LATERAL_SPEED_M_S sideways (a change creeping out of an ending
+          lane at rest) at the jerk bound, which moves it at most 2 cm further (from 0.2 m/s; measured: a creep at
+          0.14 m/s stopped in one step for a car reaching alongside from behind, 14 m/s3);
         * one that will be alongside (now or within the time a jerk-limited lateral stop takes, plus
           SIDESWIPE_LOOKAHEAD_S) within that clearance plus the stop's distance slows the lateral motion to
           rest at the planner's jerk bound (:meth:`lateral_stop_rate`), instead of stopping it in one step
@@ -131,19 +134,20 @@ class PlanClock:
         if rate > self.rate:
             rate = min(rate, self.rate + self.rate_ease_in(plan, now, dt, jerk_m_s3))
         risk = self.sideswipe_risk(plan, vehicle, neighbours, now, dt, jerk_m_s3, rate)
-        if risk == "beside":
+        abrupt = risk == "beside" and abs(self.moves[0]) / dt > STANDSTILL_LATERAL_SPEED_M_S + 1e-9
+        if abrupt:
             rate, holding = 0.0, True
-        elif risk == "coming":
+        elif risk is not None:  # coming, or beside at no more than a change's lateral speed at rest
             rate = min(rate, self.lateral_stop_rate(plan, now, dt, jerk_m_s3))
             holding = holding or rate <= 0.0
         on_junction = junction_m <= 0.0
         if on_junction:
             rate, holding = 0.0, True
-        elif risk != "beside" and self.junction_ahead(vehicle.speed_m_s, junction_m, dt, jerk_m_s3):
+        elif not abrupt and self.junction_ahead(vehicle.speed_m_s, junction_m, dt, jerk_m_s3):
             stopping = self.lateral_stop_rate(plan, now, dt, jerk_m_s3) if abs(self.moves[0]) >= 1e-9 else 0.0
             rate = min(rate, stopping)
             holding = holding or rate <= 0.0
-        if risk != "beside" and not on_junction and (rate < 1.0 or self.rate < 1.0):
+        if not abrupt and not on_junction and (rate < 1.0 or self.rate < 1.0):
             # a stop for a car beside may be abrupt; every other change of rate is smooth (at rate 1
             # throughout the plan is followed as planned, its own jerk bounded by the planner)
             rate = self.jerk_limited_rate(plan, now, dt, jerk_m_s3, rate)
