@@ -925,3 +925,21 @@ def test_a_lateral_motion_comes_to_rest_before_a_junction_and_is_held_on_it(tmp_
     assert np.max(np.abs(np.diff(window, 3))) / DT_S ** 3 <= 6.0 + 1e-6
     held = steps["lateral_offset_m"].to_numpy()[first:last + 1]
     assert np.ptp(held) <= 1e-9   # SUMO held it; the controller asked for nothing else
+
+
+def test_the_lateral_motion_is_stopped_for_a_junction_from_the_stop_time_on_and_stays_stopped() -> None:
+    """PlanClock.junction_ahead: the lateral motion stops before a junction when the ego reaches it within
+    the jerk-limited stop's time plus two steps. From 0.2 m/s sideways at 6 m/s3 the simulated stop
+    (lateral_stop) takes 0.3 s and the closed form 2 sqrt(v / j) / 0.7 = 0.52 s, so at 25 m/s the rule acts
+    from 25 x (0.52 + 0.2) = 18.0 m; at rest it keeps acting from 25 x (0.5 + 0.2) = 17.5 m (the floor:
+    without it a motion stopped 5-10 m before the junction started again, then stopped again)."""
+    from cosim.control.plan_clock import JUNCTION_STOP_FLOOR_S, PlanClock
+    clock = PlanClock()
+    clock.moves = (0.02, 0.02)   # [m] per 0.1 s step: 0.2 m/s
+    reach = 25.0 * (2.0 * math.sqrt(0.2 / 6.0) / 0.7 + 2.0 * DT_S)
+    assert clock.junction_ahead(25.0, reach - 0.01, DT_S, 6.0) and not clock.junction_ahead(25.0, reach + 0.01, DT_S, 6.0)
+    clock.moves = (0.0, 0.0)
+    at_rest = 25.0 * (JUNCTION_STOP_FLOOR_S + 2.0 * DT_S)
+    assert at_rest == pytest.approx(17.5)
+    assert clock.junction_ahead(25.0, at_rest - 0.01, DT_S, 6.0) and not clock.junction_ahead(25.0, at_rest + 0.01, DT_S, 6.0)
+    assert not clock.junction_ahead(25.0, math.inf, DT_S, 6.0)   # an ending lane: no junction to cross

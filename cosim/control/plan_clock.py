@@ -27,6 +27,7 @@ STOP_SIMULATION_STEPS = 200  # the simulated lateral stop (lateral_stop) gives u
 SIDESWIPE_LOOKAHEAD_S = 0.5  # [s] a vehicle coming alongside this long after a lateral stop would end counts
 RATE_EASE_SHARE = 0.5  # [-] of j dt^3: how much the rise of a plan's clock rate may change per step near rate 1
 CLOCK_RATE_ACCEL_M_S2 = 0.5  # [m/s2] lateral acceleration a plan's clock may add per step as its rate rises
+JUNCTION_STOP_FLOOR_S = 0.5  # [s] a lateral motion at rest stays at rest this long (plus two steps) before a junction
 LATERAL_CLEARANCE_M = 0.3  # [m] the lateral motion pauses rather than come closer to a vehicle alongside
 JUNCTION_JERK_SHARE = 5.0 / 6.0  # [-] of j dt^3: a replan starts from the plan's state if its first move keeps
 #                                  the third difference within this (a plan at its bound j: 5/6 j dt^3)
@@ -159,13 +160,16 @@ class PlanClock:
     def junction_ahead(self, speed_m_s: float, junction_m: float, dt: float, jerk_m_s3: float) -> bool:
         """Whether the ego at ``speed_m_s`` [m/s] reaches the junction ``junction_m`` [m] ahead within the time
         a jerk-limited lateral stop from the commanded lateral motion (:func:`lateral_stop`, and the closed
-        form of :meth:`sideswipe_risk`) takes, plus two steps."""
+        form of :meth:`sideswipe_risk`) takes, at least JUNCTION_STOP_FLOOR_S, plus two steps. (Without the
+        floor a motion stopped at rest 5-10 m before the junction at 25 m/s started again and stopped
+        again: 6.009 m/s3 in highway 1600 veh/h/lane seed 27 at d62830d.)"""
         if not math.isfinite(junction_m):
             return False
         last, before = self.moves
         along = math.copysign(1.0, last)
         closed_form_s = 2.0 * math.sqrt(abs(last) / dt / jerk_m_s3) / STOP_PROFILE_SHARE
-        stop_s = max(closed_form_s, lateral_stop(along * last, along * before, dt, jerk_m_s3)[0])
+        stop_s = max(closed_form_s, lateral_stop(along * last, along * before, dt, jerk_m_s3)[0],
+                     JUNCTION_STOP_FLOOR_S)
         return junction_m <= speed_m_s * (stop_s + 2.0 * dt)
 
     def rate_ease_in(self, plan: ActivePlan, now: float, dt: float, jerk_m_s3: float) -> float:
