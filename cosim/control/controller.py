@@ -185,9 +185,10 @@ class EgoController:
         target = self.mission.target_lane(vehicle, neighbours, lane_ends) if on_road else None
         self._apply_style(now, vehicle, neighbours, offset, target)  # driving styles (cosim/control/styles.py)
         lane_end = lane_ends[vehicle.lane_index] if lane_ending else math.inf
-        if self._plan is not None and self._plan.aborting:
-            # an abort back into an ending lane stops for that lane's end already from the lane it left
-            lane_end = min(lane_end, self._reference_lane_end(vehicle, lane_ends))
+        aborting = self._plan is not None and self._plan.aborting
+        reference_end = self._reference_lane_end(vehicle, lane_ends) if aborting else math.inf
+        # an abort back into an ending lane stops for that lane's end already from the lane it left
+        lane_end = min(lane_end, reference_end)
         waiting_for: int | None = None  # the lane the ego waits to change into (it asks SUMO's drivers)
         self.gap_choice = None
 
@@ -199,13 +200,12 @@ class EgoController:
                     replanned, fallback = self._try_start(vehicle, neighbours, offset, now, next_lane)
                 if self._plan is None:
                     waiting_for = next_lane
-        elif on_road and self._plan is not None and self._plan.aborting:
+        elif on_road and aborting:
             # an abort is a bounded manoeuvre back to the lane it left (never replanned), but it gives way to
             # a new attempt as soon as the gap it left is acceptable again ("hold" never lasts while a gap
             # is open), also when its centre is still beyond the line; at a lane end even at rest, as a
             # zipper merge (the end of the lane it returns to: stopped there straddling the line, measured on
             # a 104 m acceleration lane, it never tried again while its centre was in the other lane)
-            reference_end = self._reference_lane_end(vehicle, lane_ends)
             if target is not None and target != self._plan.reference_lane_index or math.isfinite(reference_end):
                 replanned, fallback = self._try_resume(vehicle, neighbours, offset, now, reference_end)
         elif on_road and self._plan is not None:
@@ -219,12 +219,19 @@ class EgoController:
         # d_at(now) lags that by the plan's lateral speed x dt x (1 - rate), which read as SUMO placing the
         # ego up to 0.05 m beyond the commanded offset in creeping changes; SUMO executes it exactly)
         asked_d = self._plan.d_at(now) if self._plan else 0.0
+        # [m] to the junction the ego's lane continues into: 0 on its internal lane; an ending lane's end is a
+        # manoeuvre's exit point, not a junction to cross
+        on_junction = vehicle.edge_id.startswith(":")
+        junction_m = math.inf
+        if self._plan is not None and not lane_ending:
+            junction_m = 0.0 if on_junction else kernel.distance_to_lane_end_m(ego_id)
         if self._plan is not None and not replanned:
-            self._advance_clock(vehicle, neighbours, now, dt, slowest)
+            self._advance_clock(vehicle, neighbours, now, dt, slowest, junction_m)
         else:
             self._clock.rate = 1.0  # a new plan starts from the executed lateral state at full rate
-            if self._plan is not None:  # but not into a car beside (a plan replanned every step would never be
-                self._advance_clock(vehicle, neighbours, now, dt, slowest, fresh=True)  # checked otherwise)
+            if self._plan is not None:  # but not into a car beside (a plan replanned every step would never
+                # be checked otherwise)
+                self._advance_clock(vehicle, neighbours, now, dt, slowest, junction_m, fresh=True)
         if on_road and (waiting_for is not None or self._asking):
             kernel.ask_for_gap(ego_id, waiting_for, discretionary=route_lane(vehicle, lane_ends) is None)
             self._asking = waiting_for is not None
@@ -239,7 +246,6 @@ class EgoController:
         kernel.track(ego_id, vehicle.distance_m + speed * dt, d_next, reference)
         # the commanded move of the coming step; on a junction's internal lane the kernel holds the lateral
         # position, so none (the plan's clock stops there, PlanClock.advance)
-        on_junction = vehicle.edge_id.startswith(":")
         self._clock.record_move(d_next - offset if math.isfinite(offset) else 0.0 if on_junction else d_next - plan_d)
         fallback = fallback or self._fell_back
         if fallback:
@@ -249,26 +255,15 @@ class EgoController:
         return row
 
     def _advance_clock(self, vehicle: VehicleState, neighbours: tuple[NeighbourState, ...], now: float, dt: float,
-                       slowest: float, *, fresh: bool = False) -> None:
+                       slowest: float, junction_m: float, *, fresh: bool = False) -> None:
         """Run the plan's clock for the coming step (:meth:`PlanClock.advance`: slower below creep speed
-        ``slowest`` [m/s], from rest at a lane's very end, stopped or slowed for a car alongside, within the
-        planner's lateral jerk bound); the state is ``hold`` while it holds the ego's lateral position."""
+        ``slowest`` [m/s], from rest at a lane's very end, stopped or slowed for a car alongside, stopped on
+        and before the junction ``junction_m`` [m] ahead, within the planner's lateral jerk bound); the
+        state is ``hold`` while it holds the ego's lateral position."""
         assert self._plan is not None
         if self._clock.advance(self._plan, vehicle, neighbours, now, dt, slowest,
-                               self.parameters.planner.max_lat_jerk_m_s3, fresh=fresh,
-                               junction_m=self._junction_distance(vehicle)):
+                               self.parameters.planner.max_lat_jerk_m_s3, fresh=fresh, junction_m=junction_m):
             self.state = "hold"
-
-    def _junction_distance(self, vehicle: VehicleState) -> float:
-        """Distance [m] from the ego's front to the junction its lane continues into: 0 on a junction's
-        internal lane, inf when its lane ends (that end is a manoeuvre's exit point, not a junction to
-        cross)."""
-        if vehicle.edge_id.startswith(":"):
-            return 0.0
-        lane_ends = self.kernel.lane_ends(vehicle.vehicle_id)
-        if vehicle.lane_index < len(lane_ends) and math.isfinite(lane_ends[vehicle.lane_index]):
-            return math.inf
-        return self.kernel.distance_to_lane_end_m(vehicle.vehicle_id)
 
     def _apply_style(self, now: float, vehicle: VehicleState, neighbours: tuple[NeighbourState, ...],
                      offset: float, target: int | None) -> None:

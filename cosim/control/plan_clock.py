@@ -126,6 +126,8 @@ class PlanClock:
           within the jerk budget the plan leaves (:meth:`rate_ease_in`).
         A ``fresh`` plan (made this step from the executed lateral state, which carries the last rate) gets
         only the last three."""
+        if junction_m <= 0.0:  # on the junction's internal lane: the kernel holds the lateral position
+            return self._set_rate(plan, dt, 0.0, holding=True)
         rate, holding = 1.0, False
         if slowest < CREEP_SPEED_M_S and not fresh:
             rate, holding = max(slowest, 0.0) / CREEP_SPEED_M_S, True
@@ -141,17 +143,18 @@ class PlanClock:
         elif risk is not None:  # coming, or beside at no more than a change's lateral speed at rest
             rate = min(rate, self.lateral_stop_rate(plan, now, dt, jerk_m_s3))
             holding = holding or rate <= 0.0
-        on_junction = junction_m <= 0.0
-        if on_junction:
-            rate, holding = 0.0, True
-        elif not abrupt and self.junction_ahead(vehicle.speed_m_s, junction_m, dt, jerk_m_s3):
+        if not abrupt and self.junction_ahead(vehicle.speed_m_s, junction_m, dt, jerk_m_s3):
             stopping = self.lateral_stop_rate(plan, now, dt, jerk_m_s3) if abs(self.moves[0]) >= 1e-9 else 0.0
             rate = min(rate, stopping)
             holding = holding or rate <= 0.0
-        if not abrupt and not on_junction and (rate < 1.0 or self.rate < 1.0):
+        if not abrupt and (rate < 1.0 or self.rate < 1.0):
             # a stop for a car beside may be abrupt; every other change of rate is smooth (at rate 1
             # throughout the plan is followed as planned, its own jerk bounded by the planner)
             rate = self.jerk_limited_rate(plan, now, dt, jerk_m_s3, rate)
+        return self._set_rate(plan, dt, rate, holding=holding)
+
+    def _set_rate(self, plan: ActivePlan, dt: float, rate: float, *, holding: bool) -> bool:
+        """Run ``plan``'s clock at ``rate`` [-] for the coming step; returns ``holding``."""
         plan.start_time_s += dt * (1.0 - rate)
         self.rise = rate - self.rate
         self.rate = rate
