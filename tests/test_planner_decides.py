@@ -116,16 +116,32 @@ def test_raising_lambda2_never_raises_the_ttc_shortfall_and_changes_the_plan(cap
 
 
 def test_branch_and_bound_returns_the_exhaustive_minimum(monkeypatch) -> None:
+    """The durations whose closed form breaks a comfort bound need a bounded double quintic (a QP per
+    junction ratio): the branch and bound makes fewer of them than the exhaustive search and finds the same
+    minimiser (the closed-form durations are evaluated all at once either way)."""
+    from cosim.planning import ttc_double_quintic
+
+    made: list[tuple] = []
+    bounded = ttc_double_quintic.TTCDoubleQuinticPlanner._bounded
+    monkeypatch.setattr(ttc_double_quintic.TTCDoubleQuinticPlanner, "_bounded",
+                        lambda self, *args: made.append(args) or bounded(self, *args))
     case = overtaking_case()
-    parameters = case.parameters.replace(junction_ratios=(0.5,))
-    planner = make_planner("ttc-double-quintic", parameters)
-    pruned = planner.plan(case.request).report
-    monkeypatch.setattr(search, "PRUNE", False)  # every candidate evaluated
-    exhaustive = make_planner("ttc-double-quintic", parameters).plan(case.request).report
-    assert exhaustive.candidates_evaluated > pruned.candidates_evaluated
-    assert pruned.cost == pytest.approx(exhaustive.cost, rel=1e-12)
-    assert (pruned.delays_s, pruned.durations_s, pruned.target_speeds_m_s) == \
-        (exhaustive.delays_s, exhaustive.durations_s, exhaustive.target_speeds_m_s)
+    tight = PlanRequest(EgoState(speed=20.0), lane_change(3.5, 3.2),
+                        (ObstacleState(s=30.0, d=0.0, speed=16.0), ObstacleState(s=-20.0, d=3.5, speed=21.0)))
+    for request, parameters in ((case.request, case.parameters.replace(junction_ratios=(0.5,))),
+                                (tight, PlannerParameters())):
+        made.clear()
+        pruned = make_planner("ttc-double-quintic", parameters).plan(request).report
+        pruned_shapes = len(made)
+        monkeypatch.setattr(search, "PRUNE", False)  # every duration's shape made and evaluated
+        made.clear()
+        exhaustive = make_planner("ttc-double-quintic", parameters).plan(request).report
+        monkeypatch.setattr(search, "PRUNE", True)
+        assert len(made) > pruned_shapes
+        assert exhaustive.candidates_evaluated >= pruned.candidates_evaluated
+        assert pruned.cost == pytest.approx(exhaustive.cost, rel=1e-12)
+        assert (pruned.delays_s, pruned.durations_s, pruned.target_speeds_m_s) == \
+            (exhaustive.delays_s, exhaustive.durations_s, exhaustive.target_speeds_m_s)
 
 
 def test_a_car_alongside_makes_the_planner_wait_or_slow_down_instead() -> None:

@@ -82,8 +82,8 @@ def test_the_safety_floor_prunes_without_changing_the_plan(monkeypatch) -> None:
     after the motion ends) evaluates fewer candidates than the plain one and finds the same minimiser."""
     case = bundled_cases()["half-lane/paper"]
     floored = make_planner("ttc-double-quintic", case.parameters).plan(case.request).report
-    plain_floor = search._Longitudinal.floor
-    monkeypatch.setattr(search._Longitudinal, "floor", lambda self, shifts, end: 0.0 * plain_floor(self, shifts, end))
+    plain_floor = search.SpeedPlanTerms.floor
+    monkeypatch.setattr(search.SpeedPlanTerms, "floor", lambda self, shifts, end: 0.0 * plain_floor(self, shifts, end))
     plain = make_planner("ttc-double-quintic", case.parameters).plan(case.request).report
     assert floored.candidates_evaluated < plain.candidates_evaluated
     assert (floored.delays_s, floored.durations_s, floored.target_speeds_m_s) == \

@@ -28,8 +28,8 @@ from cosim.errors import PlanningError
 from cosim.planning.manoeuvres import Manoeuvre
 from cosim.planning.obstacles import ObstacleState
 from cosim.planning.parameters import PlannerParameters
-from cosim.planning.search import (Choice, CostTerms, TransitionSearch, TransitionSpec, evaluate, make_window,
-                                   own_followers)
+from cosim.planning.candidate_safety import evaluate, make_window, own_followers
+from cosim.planning.search import Choice, CostTerms, TransitionSearch, TransitionSpec
 from cosim.planning.speed_profiles import SpeedChange, profile_from_segments
 from cosim.planning.trajectory import PiecewisePolynomial, Trajectory, longitudinal_profile
 
@@ -133,6 +133,13 @@ class Planner(ABC):
         """A shape function whose jerk integral bounds :meth:`transition`'s from below (default: itself)."""
         return self.transition
 
+    @property
+    def bound_limit_m_s2(self) -> float | None:
+        """[m/s2] :meth:`transition` is :attr:`bound_transition` wherever that meets |d''| <= this and the jerk
+        bound at its comfort points (the search evaluates such durations all at once); None: only where the
+        two are the same."""
+        return None
+
     def refine(self, search: TransitionSearch, spec: TransitionSpec, choice: Choice,
                segments: list[tuple[float, SpeedChange]], ego: EgoState) -> Choice:
         """Improve a searched transition's lateral at the same timing (default: keep it)."""
@@ -173,6 +180,7 @@ class Planner(ABC):
         obstacles = nearest_obstacles(ego, request.obstacles, p.max_obstacles)
         search = TransitionSearch(p, self.transition, obstacles, ego.length, ego.width, request.max_speed,
                                   shape_is_bounded=self.bounded_shapes, bound_shape=self.bound_transition,
+                                  bound_limit_m_s2=self.bound_limit_m_s2,
                                   unavoidable=own_followers(obstacles, ego.s, ego.d, ego.width))
         desired = request.desired_speed if request.desired_speed is not None else ego.speed
         phases = request.manoeuvre.phases

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cosim.planning.active_set_qp import solve_hinge_qp
+from cosim.planning.active_set_qp import QpSolution, solve_hinge_qp
 from cosim.planning.transition_problem import Linearisation, TransitionProblem
 
 TRUST_RADIUS_UNBOUNDED = 1e3  # [m]
@@ -136,16 +136,26 @@ class ActiveSetStep:
 
     def solve(self, problem: TransitionProblem, centre: np.ndarray, radius: float,
               model: Linearisation | None) -> StepResult:
-        position = self._position_matrix
-        matrix = np.vstack([self._comfort_matrix, position, -position])
-        centre_position = position @ centre
-        bound = np.concatenate([self._comfort_bound, radius + centre_position, radius - centre_position])
+        """The step; an unbounded trust region (TRUST_RADIUS_UNBOUNDED, kilometres) is first left out of the
+        rows and put in only if the step leaves it (the same minimiser, with a third fewer rows)."""
         gradient = model.gradient if model is not None else np.zeros((0, 3))
         offset = model.offset if model is not None else np.zeros(0)
-        solution = solve_hinge_qp(self._jerk_matrix, self._jerk_offset, gradient, offset, matrix, bound, centre)
-        if solution.z is None or not np.all(np.isfinite(solution.z)):
-            return StepResult(None, solution.status)
-        return StepResult(solution.z, solution.status)
+        position = self._position_matrix
+        centre_position = position @ centre
+        if radius >= TRUST_RADIUS_UNBOUNDED:
+            solution = solve_hinge_qp(self._jerk_matrix, self._jerk_offset, gradient, offset, self._comfort_matrix,
+                                      self._comfort_bound, centre)
+            if solution.z is None or np.max(np.abs(position @ solution.z - centre_position)) <= radius:
+                return _step(solution)
+        matrix = np.vstack([self._comfort_matrix, position, -position])
+        bound = np.concatenate([self._comfort_bound, radius + centre_position, radius - centre_position])
+        return _step(solve_hinge_qp(self._jerk_matrix, self._jerk_offset, gradient, offset, matrix, bound, centre))
+
+
+def _step(solution: QpSolution) -> StepResult:
+    if solution.z is None or not np.all(np.isfinite(solution.z)):
+        return StepResult(None, solution.status)
+    return StepResult(solution.z, solution.status)
 
 
 class ConvexStepCache:

@@ -37,17 +37,24 @@ changes" (the paper's recommendation, section 5), and the default lambda_T = 5 l
 optimal duration when nothing else is active (d/dT (T_nom/T)^5 = -5 / T_nom at T_nom).
 
 **Search.** Jerk, time and longitudinal terms are known without looking at any obstacle and the safety
-term is >= 0, so they are an exact *lower bound*; candidates are evaluated in batches (one duration at a
-time) in order of it and the search stops when the next bound reaches the best cost found (branch and
-bound). A tighter bound prunes within that order: the part of the safety term that no lateral shape avoids
-(the samples at the start offset before the delay ends and at the target offset after the motion ends,
-where the ego's offset is known; cumulative sums per speed plan), so a duration whose every candidate is
-already too dear is skipped before its shape is made. The result is the exact minimiser over the candidate
-set.
+term is >= 0, so they are an exact *lower bound*. The durations whose shape is the cheap bound shape (for
+the TTC-penalised double quintic: wherever the closed-form quintic meets the comfort bounds; for a
+baseline: always) are evaluated all at once: every candidate's shortfall integral, then the contacts of
+the (duration, delay) rows in the order of their candidates' costs until the cheapest collision-free one is
+found. The other durations (those that need a bounded double quintic, a QP per junction ratio) follow one
+by one in the order of their bounds, and the search stops when the next bound reaches the best cost found
+(branch and bound). A tighter bound prunes within that order: the part of the safety term that no lateral
+shape avoids (the samples at the start offset before the delay ends and at the target offset after the
+motion ends, where the ego's offset is known; cumulative sums per speed plan), so a duration whose every
+candidate is already too dear is skipped before its shape is made. The result is the exact minimiser over
+the candidate set; among equal costs the first in the order of the bounds (duration), then delay, then
+speed change.
 
-**Cost of the evaluation.** Only the (obstacle, sample) pairs where some speed plan has a shortfall or a
-contact along the lane are kept for the lateral part (elsewhere every candidate contributes exactly zero),
-so one duration's (delay, speed plan) table is two small matrix products over those pairs.
+**Cost of the evaluation** (:mod:`cosim.planning.candidate_safety`). An obstacle on its lane overlaps the
+ego laterally at a few runs of the shape's own samples, the same runs for every delay, shifted; its
+shortfall integral is a difference of prefix sums per run. Lane-changing obstacles and contacts are
+evaluated at the (obstacle, sample) pairs where some speed plan has a shortfall or a contact along the lane
+(elsewhere every candidate contributes exactly zero).
 """
 
 from __future__ import annotations
@@ -60,9 +67,12 @@ from typing import Callable
 import numpy as np
 
 from cosim.errors import PlanningError
-from cosim.planning.obstacles import ObstacleState, predict_many
+from cosim.planning.candidate_safety import (Evaluation, SpeedPlanTerms, Window, _evaluate_lateral,
+                                             _longitudinal_terms, evaluate, make_window, own_followers)
+from cosim.planning.obstacles import ObstacleState
 from cosim.planning.parameters import PlannerParameters
 from cosim.planning.polynomials import jerk_gram
+from cosim.planning.sampled_shapes import (COMFORT_TOLERANCE, Comfort, Shape, ShapeBatch, batch_comfort, single_pieces)
 from cosim.planning.speed_profiles import LongitudinalBounds, SpeedChange, evaluate_changes, speed_change
 
 LateralState = tuple[float, float, float]
@@ -70,12 +80,11 @@ Piece = tuple[float, np.ndarray]
 ShapeFunction = Callable[[LateralState, float, float], list[Piece]]
 
 MIN_DISPLACEMENT_M = 0.5     # [m] floor of D in J_nom (a re-centring of a few cm is not "free")
-COMFORT_POINTS = 41          # points per transition at which the comfort bounds are checked
 MIN_CURVATURE_SPEED = 0.1    # [m/s] the curvature bound reads |d''| <= kappa_max max(v, 0.1)^2
 PRUNE = True                 # branch and bound (False: evaluate every candidate; for tests)
 REST = 1e-9                  # [m/s, m/s2] a lateral state this close to rest may be delayed
-OVERLAP_MARGIN_M = 1e-6      # [m] a shape's end points count as overlapping an obstacle only this far inside
 FLOOR_TOLERANCE = 1e-9       # relative: a pruning bound is lowered by this much against rounding
+CONTACT_CHUNK = 8            # candidates whose contacts are checked first (then 4x as many each round)
 
 
 @dataclass(frozen=True)
@@ -122,212 +131,6 @@ class Choice:
     cost_history: list[float] = field(default_factory=list)
 
 
-@dataclass(frozen=True)
-class Window:
-    """The evaluation grid of one transition and the obstacles' predicted motion on it."""
-
-    times: np.ndarray            # [s] plan times, step dt
-    dt: float
-    obstacle_s: np.ndarray       # (m, n) [m]
-    obstacle_d: np.ndarray
-    obstacle_vs: np.ndarray      # [m/s]
-    obstacle_vd: np.ndarray
-    half_length: np.ndarray      # (m, n) [m] covering box of each obstacle
-    half_width: np.ndarray
-    lengths: np.ndarray          # (m,) [m]
-    widths: np.ndarray
-    avoidable: np.ndarray        # (m,) 1.0 where a contact excludes a plan; 0.0 for the ego's own follower
-
-
-def own_followers(obstacles: tuple[ObstacleState, ...], ego_s: float, ego_d: float, ego_width: float) -> np.ndarray:
-    """(m,) True for each obstacle behind the ego's centre whose body overlaps the ego's laterally at plan time
-    0: the follower in the ego's own lane. No lateral plan of the ego can keep it away (it is that driver's
-    to keep its distance; the controller's TTC check leaves it out too), so a predicted contact with it
-    does not exclude a plan; its TTC still counts in the safety term."""
-    return np.array([o.s < ego_s and abs(o.d - ego_d) < 0.5 * (ego_width + o.width) for o in obstacles], dtype=bool)
-
-
-def make_window(obstacles: tuple[ObstacleState, ...], start_s: float, span_s: float, dt: float,
-                unavoidable: np.ndarray | None = None) -> Window:
-    count = int(math.ceil(span_s / dt - 1e-9)) + 1
-    times = start_s + dt * np.arange(count)
-    m = len(obstacles)
-    os_, od, ovs, ovd = predict_many(obstacles, times)
-    lengths = np.array([o.length for o in obstacles]).reshape(m)
-    widths = np.array([o.width for o in obstacles]).reshape(m)
-    if ovd.any():
-        heading = np.arctan2(ovd, np.maximum(ovs, 1e-9))
-        cos_h, sin_h = np.abs(np.cos(heading)), np.abs(np.sin(heading))
-    else:  # every obstacle moves along the lane: heading 0, whose cosine is exactly 1 and sine exactly 0
-        cos_h, sin_h = np.ones_like(ovd), np.zeros_like(ovd)
-    half_length = 0.5 * (lengths[:, None] * cos_h + widths[:, None] * sin_h)
-    half_width = 0.5 * (lengths[:, None] * sin_h + widths[:, None] * cos_h)
-    avoidable = np.ones(m) if unavoidable is None else 1.0 - np.asarray(unavoidable, dtype=float)
-    return Window(times, dt, os_, od, ovs, ovd, half_length, half_width, lengths, widths, avoidable)
-
-
-@dataclass(frozen=True)
-class Evaluation:
-    """Per candidate of a batch: shortfall integral [s], minimum TTC [s], first contact index (-1: none)."""
-
-    shortfall: np.ndarray
-    min_ttc: np.ndarray
-    first_contact: np.ndarray
-
-
-def _longitudinal_terms(window: Window, parameters: PlannerParameters, ego_length: float, ego_width: float,
-                        s: np.ndarray, vs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """What depends on the ego's speed plans only, for plans given as (P, n) arrays of centre s [m] and speed
-    [m/s]: (car-following TTC if the bodies overlap laterally [s], squared shortfall times the trapezoid
-    weight [s], 1.0 where the covering boxes overlap along the lane), each of shape (P, m, n)."""
-    ds = window.obstacle_s[None] - s[:, None]
-    gap = np.abs(ds) - 0.5 * (ego_length + window.lengths[None, :, None])
-    closing = np.where(ds >= 0.0, vs[:, None] - window.obstacle_vs[None], window.obstacle_vs[None] - vs[:, None])
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        ttc = np.where(closing > 0.0, np.maximum(gap, 0.0) / closing, np.inf)
-    ttc = np.where(gap <= 0.0, 0.0, ttc)
-    shortfall = np.maximum(1.0 - ttc / parameters.t_safe_s, 0.0)
-    if parameters.safe_distance_m > 0.0:
-        shortfall = np.maximum(shortfall, np.maximum(1.0 - np.maximum(gap, 0.0) / parameters.safe_distance_m, 0.0))
-    weights = np.full(s.shape[1], window.dt)
-    weights[0] = weights[-1] = 0.5 * window.dt
-    # along the lane the turned body is covered by its half-diagonal, whatever its heading
-    half_diagonal = 0.5 * math.hypot(ego_length, ego_width)
-    sweep = 0.5 * window.dt * np.abs(window.obstacle_vs[None] - vs[:, None])
-    contact = np.abs(ds) < half_diagonal + window.half_length[None] + parameters.collision_margin_m + sweep
-    return ttc, shortfall ** 2 * weights, contact * window.avoidable[None, :, None]
-
-
-def _lateral_terms(window: Window, parameters: PlannerParameters, ego_length: float, ego_width: float,
-                   d: np.ndarray, vd: np.ndarray, speed: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """What depends on the lateral motion, for (D, n) arrays of centre offset d [m] and lateral speed [m/s] at
-    longitudinal speed ``speed`` [m/s] (n,) or (D, n) (the lowest of the speed plans: the largest heading):
-    (1.0 where the bodies overlap laterally, centre +- W/2; 1.0 where the covering boxes overlap across the
-    lane), each of shape (D, m, n)."""
-    dd = window.obstacle_d[None] - d[:, None]
-    overlap = np.abs(dd) < 0.5 * (ego_width + window.widths[None, :, None])
-    half_width = body_half_width(ego_length, ego_width, vd, speed)
-    sweep = 0.5 * window.dt * np.abs(window.obstacle_vd[None] - vd[:, None])
-    contact = np.abs(dd) < half_width[:, None] + window.half_width[None] + parameters.lateral_margin_m + sweep
-    return overlap.astype(float), contact.astype(float)
-
-
-def body_half_width(length: float, width: float, lateral_speed: np.ndarray, speed: np.ndarray) -> np.ndarray:
-    """[m] Half-width across the lane of the lane-frame box covering a body of ``length`` x ``width`` [m]
-    heading along its velocity (``speed`` along the lane, ``lateral_speed`` across, [m/s]):
-    (L sin a + W cos a) / 2 with a = atan2(|vd|, max(v, 1e-9)), written without the trigonometry."""
-    across, along = np.abs(lateral_speed), np.maximum(speed, 1e-9)
-    return 0.5 * (length * across + width * along) / np.sqrt(across * across + along * along)
-
-
-def evaluate(window: Window, parameters: PlannerParameters, ego_length: float, ego_width: float,
-             s: np.ndarray, d: np.ndarray, vs: np.ndarray, vd: np.ndarray) -> Evaluation:
-    """Safety and collision of candidates given as (C, n) arrays of ego centre s, d [m] and speeds [m/s]
-    (the same definitions as the search's, for given pairs of speed plan and lateral motion)."""
-    count = s.shape[0]
-    if window.obstacle_s.shape[0] == 0:
-        return Evaluation(np.zeros(count), np.full(count, np.inf), np.full(count, -1))
-    longitudinal = _longitudinal_terms(window, parameters, ego_length, ego_width, s, vs)
-    return _evaluate_lateral(window, parameters, ego_length, ego_width, longitudinal, d, vs, vd)
-
-
-def _evaluate_lateral(window: Window, parameters: PlannerParameters, ego_length: float, ego_width: float,
-                      longitudinal: tuple[np.ndarray, np.ndarray, np.ndarray], d: np.ndarray, vs: np.ndarray,
-                      vd: np.ndarray) -> Evaluation:
-    """:func:`evaluate` given the speed plans' part (:func:`_longitudinal_terms` of ``vs`` and its s)."""
-    ttc, weighted, contact_long = longitudinal
-    overlap, contact_lat = _lateral_terms(window, parameters, ego_length, ego_width, d, vd, vs)
-    integral = np.einsum("cmn,cmn->c", overlap, weighted)
-    min_ttc = np.where(overlap > 0.0, ttc, np.inf).min(axis=(1, 2))
-    any_contact = (contact_lat * contact_long).max(axis=1) > 0.0          # (C, n)
-    first = np.where(any_contact.any(axis=1), np.argmax(any_contact, axis=1), -1)
-    return Evaluation(integral, min_ttc, first)
-
-
-@dataclass(frozen=True)
-class _Longitudinal:
-    """The speed-plan part of every candidate of a transition (P plans on the window), kept only at the
-    (obstacle, sample) pairs where some plan has a shortfall or a contact along the lane: everywhere else
-    every candidate's contribution is exactly zero, whatever its lateral motion."""
-
-    weighted: np.ndarray      # (P, K) squared shortfall x quadrature weight (counts where laterally overlapping)
-    contact: np.ndarray       # (P, K) 1.0 where the boxes overlap along the lane
-    lowest_speed: np.ndarray  # (K,) [m/s] lowest speed of the plans (largest heading of a lateral motion)
-    samples: np.ndarray       # (K,) sample index of each kept pair
-    obstacle_d: np.ndarray    # (K,) [m] the obstacle's lateral offset there
-    obstacle_vd: np.ndarray   # (K,) [m/s] its lateral speed
-    half_width: np.ndarray    # (K,) [m] half-width of its covering box
-    width: np.ndarray         # (K,) [m] its body's width
-    before: np.ndarray        # (P, n) shortfall integral [s] over samples 0..k while the ego is at its start offset
-    after: np.ndarray         # (P, n + 1) ... over samples k..n-1 while it is at its target offset
-    ttc: np.ndarray           # (P, m, n) [s] car-following TTC if the bodies overlap laterally, at every pair
-    reach: np.ndarray         # (K,) [m] (ego width + its width) / 2: the bodies overlap laterally closer than this
-    along_width: np.ndarray   # (K,) [m^2/s] ego width x max(lowest speed, 1e-9) (of body_half_width)
-    along_squared: np.ndarray  # (K,) [m^2/s^2] max(lowest speed, 1e-9)^2
-
-    @classmethod
-    def of(cls, window: Window, parameters: PlannerParameters, ego_length: float, ego_width: float,
-           s: np.ndarray, vs: np.ndarray, start_d: float, target_d: float) -> "_Longitudinal":
-        m, n = window.obstacle_s.shape
-        plans = s.shape[0]
-        if m == 0:
-            empty = np.zeros((plans, 0))
-            return cls(empty, empty, *(np.zeros(0) for _ in range(6)), np.zeros((plans, n)),
-                       np.zeros((plans, n + 1)), np.zeros((plans, 0, n)), *(np.zeros(0) for _ in range(3)))
-        ttc, weighted, contact = _longitudinal_terms(window, parameters, ego_length, ego_width, s, vs)
-        # the part of the shortfall every lateral motion of the transition has: at its start offset before it
-        # starts, at its target offset after it ends (overlap judged OVERLAP_MARGIN_M inside the bodies' width,
-        # so that a shape's end points, exact to rounding, overlap wherever these do)
-        reach = 0.5 * (ego_width + window.widths)[:, None] - OVERLAP_MARGIN_M
-        at_start = np.einsum("pmn,mn->pn", weighted, np.abs(window.obstacle_d - start_d) < reach)
-        at_target = np.einsum("pmn,mn->pn", weighted, np.abs(window.obstacle_d - target_d) < reach)
-        after = np.zeros((plans, n + 1))
-        after[:, :n] = np.cumsum(at_target[:, ::-1], axis=1)[:, ::-1]
-        weighted, contact = weighted.reshape(plans, m * n), contact.reshape(plans, m * n)
-        kept = np.flatnonzero(np.any(weighted > 0.0, axis=0) | np.any(contact > 0.0, axis=0))
-        samples = kept % n
-        lowest, width = vs.min(axis=0)[samples], window.widths[kept // n]
-        along = np.maximum(lowest, 1e-9)
-        return cls(weighted[:, kept], contact[:, kept], lowest, samples,
-                   window.obstacle_d.ravel()[kept], window.obstacle_vd.ravel()[kept],
-                   window.half_width.ravel()[kept], width, np.cumsum(at_start, axis=1), after,
-                   ttc, 0.5 * (ego_width + width), ego_width * along, along * along)
-
-    def min_ttc(self, window: Window, ego_width: float, plan: int, d: np.ndarray) -> float:
-        """[s] Minimum car-following TTC of speed plan ``plan`` with the lateral motion ``d`` (n,) [m] over the
-        window (the :func:`evaluate` value, from the TTC already computed for every pair)."""
-        if self.ttc.shape[1] == 0:
-            return math.inf
-        overlap = np.abs(window.obstacle_d - d[None]) < 0.5 * (ego_width + window.widths[:, None])
-        return float(np.where(overlap, self.ttc[plan], np.inf).min())
-
-    def floor(self, shifts: np.ndarray, end_index: np.ndarray) -> np.ndarray:
-        """(durations, D, P) lower bound of the shortfall integral [s] of each (delay, speed plan) pair of the
-        transitions whose lateral motion is at rest at its target from sample ``end_index`` (one per duration)
-        on (undelayed): the samples before the delay ends and after the motion ends, where the ego's offset
-        is known whatever the shape."""
-        ends = np.minimum(shifts[None, :] + np.asarray(end_index)[:, None], self.before.shape[1])   # (T, D)
-        return self.before[:, shifts].T[None] + np.moveaxis(self.after[:, ends], 0, -1)
-
-    def combine(self, window: Window, parameters: PlannerParameters, ego_length: float, ego_width: float,
-                shape: "_Shape") -> tuple[np.ndarray, np.ndarray]:
-        """(shortfall integral [s], contact samples) of every (delay, speed plan) pair, each (D, P): the
-        definitions of :func:`_lateral_terms` at the kept pairs."""
-        count = (shape.shifts.size, self.weighted.shape[0])
-        if self.samples.size == 0:
-            return np.zeros(count), np.zeros(count)
-        d, vd = shape.rows(self.samples)   # (D, K)
-        dd = np.abs(self.obstacle_d[None] - d)
-        overlap = dd < self.reach[None]
-        # body_half_width(ego_length, ego_width, vd, self.lowest_speed[None]), its per-pair part made once
-        across = np.abs(vd)
-        half_width = 0.5 * (ego_length * across + self.along_width[None]) / np.sqrt(across * across
-                                                                                  + self.along_squared[None])
-        sweep = 0.5 * window.dt * np.abs(self.obstacle_vd[None] - vd)
-        contact = dd < half_width + self.half_width[None] + parameters.lateral_margin_m + sweep
-        return overlap.astype(float) @ self.weighted.T, contact.astype(float) @ self.contact.T
-
-
 def nominal_jerk(displacement: float, nominal_s: float) -> float:
     """J_nom = 720 D^2 / T_nom^5 [m^2/s^5] with D floored at MIN_DISPLACEMENT_M."""
     return 720.0 * max(abs(displacement), MIN_DISPLACEMENT_M) ** 2 / nominal_s ** 5
@@ -372,14 +175,19 @@ class TransitionSearch:
 
     def __init__(self, parameters: PlannerParameters, shape: ShapeFunction, obstacles: tuple[ObstacleState, ...],
                  ego_length: float, ego_width: float, max_speed: float, *, shape_is_bounded: bool = False,
-                 bound_shape: ShapeFunction | None = None, unavoidable: np.ndarray | None = None) -> None:
+                 bound_shape: ShapeFunction | None = None, bound_limit_m_s2: float | None = None,
+                 unavoidable: np.ndarray | None = None) -> None:
         """``shape_is_bounded``: a two-piece shape is a bounded double quintic (reported as status "bounded").
         ``bound_shape``: a cheaper shape whose jerk integral is a lower bound of ``shape``'s for every duration
         (the closed-form quintic, the minimum-jerk motion), used to order and prune candidates.
+        ``bound_limit_m_s2``: ``shape`` is ``bound_shape`` wherever that one-piece shape meets |d''| <= this
+        [m/s2] and the jerk bound at its comfort points (such durations are evaluated all at once, the others
+        one by one in the branch and bound); None: only where ``bound_shape`` is ``shape``.
         ``unavoidable``: (m,) obstacles whose predicted contact does not exclude a plan (:func:`own_followers`)."""
         self.parameters = parameters
         self.shape = shape
         self.bound_shape = bound_shape or shape
+        self.bound_limit_m_s2 = bound_limit_m_s2
         self.unavoidable = unavoidable
         self._windows: dict[TransitionSpec, Window] = {}  # the window of each transition searched
         self._speed_terms: dict = {}  # (spec, speed change) -> its speed plan's terms, for evaluate_pieces
@@ -412,6 +220,8 @@ class TransitionSearch:
 
     # --- the search ---------------------------------------------------------------------------------------------
     def choose(self, spec: TransitionSpec) -> Choice:
+        """The exact minimiser of the cost over the collision-free candidates (module docstring); among equal
+        costs the first in the order of the lower bounds (duration, then delay, then speed change)."""
         p = self.parameters
         dt = p.sample_dt_s
         delays, durations, changes = self.delays(spec), self.durations(spec), self.speed_changes(spec)
@@ -421,8 +231,8 @@ class TransitionSearch:
         n = window.times.size
         tau = window.times - spec.speed_start_s
         speed_s, speed_v = evaluate_changes(changes, tau)                    # (P, n)
-        longitudinal = _Longitudinal.of(window, p, self.ego_length, self.ego_width, speed_s, speed_v,
-                                        spec.lateral[0], spec.target_d)
+        longitudinal = SpeedPlanTerms.of(window, p, self.ego_length, self.ego_width, speed_s, speed_v,
+                                         spec.lateral[0], spec.target_d)
         j_nom = nominal_jerk(spec.target_d - spec.lateral[0], spec.nominal_s)
         desired = max(spec.desired_speed_m_s, MIN_CURVATURE_SPEED)
         # progress lost over the window against the desired speed (driving faster than it earns nothing)
@@ -441,19 +251,72 @@ class TransitionSearch:
         # tighter lower bounds (pruning only): the safety term's part that no lateral shape avoids
         ends = np.floor(duration_values / dt + 1e-6).astype(int) + 1
         floors = bounds + (1.0 - FLOOR_TOLERANCE) * p.lambda_ttc * longitudinal.floor(np.array(shifts), ends)
-        # the speed plans whose lowest speed makes the curvature bound tighter than a_max somewhere
-        lowest = speed_v.min(axis=1)
-        tight = np.flatnonzero(p.max_curvature_1_m * np.maximum(lowest, MIN_CURVATURE_SPEED) ** 2
-                               < p.max_lat_acc_m_s2)
-        ordered = np.argsort(bounds.reshape(len(durations), -1).min(axis=1), kind="stable")
-        best: tuple[float, int, int, int, float] | None = None   # (cost, duration, delay, change, shortfall)
-        fallback: tuple[float, float, int, int, int, float] | None = None  # fewest contacts, then cost
-        evaluated = admissible = 0
-        shapes: dict[int, _Shape] = {}   # the evaluated durations' shapes on the window, by duration index
-        for ti in ordered:
-            if best is not None and float(bounds[ti].min()) >= best[0] and PRUNE:
+        ordered = [int(ti) for ti in np.argsort(bounds.reshape(len(durations), -1).min(axis=1), kind="stable")]
+        admit = _Admission(p, spec, delays, changes, speed_v.min(axis=1))
+        best: _Best | None = None
+        tables: list[tuple[list[int], ShapeBatch, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+        evaluated = 0
+
+        def judge(indices: list[int], batch: ShapeBatch, ok: np.ndarray) -> None:
+            """Evaluate the candidates of the durations ``indices`` (in the search's order; their shapes
+            ``batch``, their admissible candidates ``ok``, (B, D, P)): every shortfall, then the contacts of
+            the (shape, delay) rows in the order of their candidates' costs until the cheapest collision-free
+            candidate is found (or none is left that could beat the best)."""
+            nonlocal best, evaluated
+            shortfall = longitudinal.shortfall(batch)
+            totals = bounds[indices] + p.lambda_ttc * shortfall                # (B, D, P)
+            contacts = np.full(totals.shape, np.nan)                           # made row by row, below
+            admitted = int(ok.sum())
+            evaluated += admitted
+            tables.append((indices, batch, ok, shortfall, contacts, totals))
+            costs = np.where(ok, totals, np.inf).ravel()
+            order = np.argsort(costs, kind="stable")[:admitted]   # ties: (duration, delay, change) order
+            plans, delays_count = totals.shape[2], totals.shape[1]
+            known = np.zeros(totals.shape[0] * delays_count, dtype=bool)
+            start, size = 0, CONTACT_CHUNK
+            while start < order.size:
+                if best is not None and costs[order[start]] > best.total:
+                    return
+                part = order[start: start + size]
+                rows = np.unique(part // plans)
+                rows = rows[~known[rows]]
+                if rows.size:
+                    shape_rows, delay_rows = np.divmod(rows, delays_count)
+                    contacts[shape_rows, delay_rows] = longitudinal.contacts(
+                        batch, shape_rows, delay_rows, self.ego_length, p.lateral_margin_m, dt)
+                    known[rows] = True
+                free = contacts.ravel()[part] == 0.0
+                if free.any():
+                    row, di, ci = np.unravel_index(int(part[int(np.argmax(free))]), totals.shape)
+                    found = _Best(float(totals[row, di, ci]), ordered.index(indices[row]), indices[row], int(di),
+                                  int(ci), float(shortfall[row, di, ci]))
+                    if best is None or found.key < best.key:
+                        best = found
+                    return
+                start, size = start + size, 4 * size
+
+        # the durations whose shape is the cheap one, all at once
+        comfort = batch_comfort([pieces[ti] for ti in ordered]) if single_pieces(pieces) else None  # times, acc, jerk
+        if self.bound_shape == self.shape:
+            same = np.ones(len(ordered), dtype=bool)
+        elif self.bound_limit_m_s2 is not None and comfort is not None:
+            same = (comfort[1] <= self.bound_limit_m_s2 + COMFORT_TOLERANCE).all(axis=1) & \
+                (comfort[2] <= p.max_lat_jerk_m_s3 + COMFORT_TOLERANCE).all(axis=1)
+        else:
+            same = np.zeros(len(ordered), dtype=bool)
+        at_once = [ti for ti, keep in zip(ordered, same) if keep]
+        if at_once:
+            group = [pieces[ti] for ti in at_once]
+            ok = admit.batch(*(part[same] for part in comfort)) if comfort is not None else \
+                np.array([admit.one(g) for g in group])
+            judge(at_once, ShapeBatch.of(group, n, dt, shifts), ok)
+        # the others one by one, in the order of their lower bounds, while one can still beat the best
+        for position, ti in enumerate(ordered):
+            if ti in at_once:
+                continue
+            if best is not None and PRUNE and (float(bounds[ti].min()), position) >= best.key[:2]:
                 break
-            if best is not None and float(floors[ti].min()) >= best[0] and PRUNE:
+            if best is not None and PRUNE and float(floors[ti].min()) >= best.total:
                 continue   # no candidate of this duration can beat the best (its shape is not even made)
             if self.bound_shape != self.shape:
                 pieces[ti] = self.shape(spec.lateral, spec.target_d, durations[ti])
@@ -461,33 +324,12 @@ class TransitionSearch:
                 bounds[ti] = bounds[ti] + (jerk_term - jerk_terms[ti])
                 floors[ti] = floors[ti] + (jerk_term - jerk_terms[ti])
                 jerk_terms[ti] = jerk_term
-            comfort = _Comfort.of(pieces[ti], p)
-            ok = np.full((len(delays), len(changes)), comfort.within_bounds)   # (delays, changes)
-            if comfort.within_bounds:
-                for ci in tight:
-                    ok[:, ci] = self._comfortable(comfort, delays, spec, changes[ci], float(lowest[ci]))
+            ok = admit.one(pieces[ti])
             if best is not None and PRUNE:
-                ok &= floors[ti] < best[0]
-            if not ok.any():
-                continue
-            admissible += int(ok.sum())
-            shape = shapes[ti] = _Shape.of(pieces[ti], n, dt, shifts)
-            shortfall, contacts = longitudinal.combine(window, p, self.ego_length, self.ego_width, shape)
-            evaluated += int(ok.sum())
-            totals = bounds[ti] + p.lambda_ttc * shortfall
-            free = ok & (contacts == 0)
-            if free.any():
-                di, ci = np.unravel_index(int(np.argmin(np.where(free, totals, np.inf))), totals.shape)
-                if best is None or totals[di, ci] < best[0]:
-                    best = (float(totals[di, ci]), ti, int(di), int(ci), float(shortfall[di, ci]))
-            blocked = ok & (contacts > 0)
-            if best is None and blocked.any():
-                key = np.where(blocked, contacts + totals / (1.0 + np.abs(totals).max()), np.inf)
-                di, ci = np.unravel_index(int(np.argmin(key)), key.shape)
-                candidate = (float(contacts[di, ci]), float(totals[di, ci]), ti, int(di), int(ci),
-                             float(shortfall[di, ci]))
-                if fallback is None or candidate[:2] < fallback[:2]:
-                    fallback = candidate
+                ok &= floors[ti] < best.total
+            if ok.any():
+                judge([ti], ShapeBatch.of([pieces[ti]], n, dt, shifts), ok[None])
+        admissible = sum(int(table[2].sum()) for table in tables)
         if admissible == 0:
             raise PlanningError(
                 f"no duration in {durations[0]:.2f}-{durations[-1]:.2f} s meets the comfort bounds "
@@ -495,15 +337,15 @@ class TransitionSearch:
                 f"curvature <= {p.max_curvature_1_m} 1/m) for a {abs(spec.target_d - spec.lateral[0]):.2f} m shift")
         feasible = best is not None
         if best is not None:
-            _, ti, di, ci, shortfall_value = best
+            ti, di, ci, shortfall_value = best.duration, best.delay, best.change, best.shortfall
         else:
-            assert fallback is not None
-            _, _, ti, di, ci, shortfall_value = fallback
+            ti, di, ci, shortfall_value = _fallback(tables, ordered)
         time_term = float(bounds[ti][di, ci] - jerk_terms[ti] - lon_terms[ci])
         terms = CostTerms(float(jerk_terms[ti]), p.lambda_ttc * shortfall_value, time_term, float(lon_terms[ci]),
                           shortfall_value)
         chosen = pieces[ti]
-        chosen_d = shapes[ti].d[np.maximum(np.arange(n) - shifts[di], 0)]   # its lateral offset, delayed
+        indices, batch = next((table[0], table[1]) for table in tables if ti in table[0])
+        chosen_d = batch.d[indices.index(ti)][np.maximum(np.arange(n) - shifts[di], 0)]   # its lateral offset, delayed
         min_ttc = longitudinal.min_ttc(window, self.ego_width, ci, chosen_d)
         two = len(chosen) == 2
         status = ("bounded" if two and self.shape_is_bounded else "closed_form") if feasible else "infeasible"
@@ -527,7 +369,7 @@ class TransitionSearch:
         p = self.parameters
         dt = p.sample_dt_s
         window = self.window(spec)
-        shape = _Shape.of(pieces, window.times.size, dt, [int(round(delay / dt))])
+        shape = Shape.of(pieces, window.times.size, dt, [int(round(delay / dt))])
         key = (spec, change)
         if key not in self._speed_terms:  # the refinements of one choice share its speed plan
             tau = window.times - spec.speed_start_s
@@ -547,156 +389,77 @@ class TransitionSearch:
                           reference.terms.longitudinal, shortfall)
         return terms, bool(result.first_contact[0] < 0), float(result.min_ttc[0])
 
-    # --- helpers --------------------------------------------------------------------------------------------
-    def _comfortable(self, shape: "_Comfort", delays: list[float], spec: TransitionSpec,
-                     change: SpeedChange, min_speed: float) -> np.ndarray:
-        """Per delay: does the shape meet the lateral comfort bounds at the speeds of ``change``?
-        ``min_speed`` [m/s]: the change's lowest speed over the window (a shortcut at highway speeds)."""
+
+def _fallback(tables: list, ordered: list[int]) -> tuple[int, int, int, float]:
+    """(duration, delay, change, shortfall [s]) of the candidate to show when none is collision-free: the
+    fewest contact samples, then the lowest cost; among equals the first in the search's order."""
+    found: tuple | None = None
+    for indices, _, ok, shortfall, contacts, totals in tables:
+        for row, ti in enumerate(indices):
+            blocked = ok[row] & (contacts[row] > 0)
+            if not blocked.any():
+                continue
+            key = np.where(blocked, contacts[row] + totals[row] / (1.0 + np.abs(totals[row]).max()), np.inf)
+            di, ci = np.unravel_index(int(np.argmin(key)), key.shape)
+            candidate = ((float(contacts[row, di, ci]), float(totals[row, di, ci])), ordered.index(ti), ti, int(di),
+                         int(ci), float(shortfall[row, di, ci]))
+            if found is None or candidate[:2] < found[:2]:
+                found = candidate
+    assert found is not None
+    return found[2], found[3], found[4], found[5]
+
+
+@dataclass(frozen=True)
+class _Best:
+    """The best collision-free candidate so far: its cost and where it is in the search's order."""
+
+    total: float
+    position: int     # of its duration in the order of the lower bounds
+    duration: int     # indices into the durations, delays and speed changes
+    delay: int
+    change: int
+    shortfall: float  # [s]
+
+    @property
+    def key(self) -> tuple[float, int, int, int]:
+        return (self.total, self.position, self.delay, self.change)
+
+
+class _Admission:
+    """Which (delay, speed change) candidates of a shape meet the lateral comfort bounds: a_max and j_max at
+    its comfort points, and the curvature bound kappa_max v^2 at the speeds of each speed plan whose lowest
+    speed makes it tighter than a_max somewhere (elsewhere it is looser everywhere)."""
+
+    def __init__(self, parameters: PlannerParameters, spec: TransitionSpec, delays: list[float],
+                 changes: list[SpeedChange], lowest_speed: np.ndarray) -> None:
+        self.parameters, self.changes = parameters, changes
+        self.offsets = (spec.start_s - spec.speed_start_s) + np.asarray(delays)   # (D,) [s] of the change's clock
+        self.tight = np.flatnonzero(parameters.max_curvature_1_m * np.maximum(lowest_speed, MIN_CURVATURE_SPEED) ** 2
+                                    < parameters.max_lat_acc_m_s2)
+
+    def one(self, pieces: list[Piece]) -> np.ndarray:
+        """(D, P) for one shape."""
+        comfort = Comfort.of(pieces, self.parameters)
+        return self._ok(comfort.times[None], comfort.acc[None], np.array([comfort.within_bounds]))[0]
+
+    def batch(self, times: np.ndarray, acc: np.ndarray, jerk: np.ndarray) -> np.ndarray:
+        """(B, D, P) for B shapes from their comfort times [s] and absolute lateral acceleration [m/s2] and
+        jerk [m/s3] there, each (B, k) (:func:`batch_comfort`)."""
         p = self.parameters
-        if not shape.within_bounds:
-            return np.zeros(len(delays), dtype=bool)
-        if p.max_curvature_1_m * max(min_speed, MIN_CURVATURE_SPEED) ** 2 >= p.max_lat_acc_m_s2:
-            return np.ones(len(delays), dtype=bool)  # the curvature bound is looser than a_max everywhere
-        tau = (spec.start_s - spec.speed_start_s) + np.asarray(delays)[:, None] + shape.times[None, :]
-        speed = np.maximum(change.evaluate(tau, 1), MIN_CURVATURE_SPEED)
-        return (shape.acc[None, :] <= p.max_curvature_1_m * speed ** 2).all(axis=1)
+        within = (acc <= p.max_lat_acc_m_s2 + COMFORT_TOLERANCE).all(axis=1) & \
+            (jerk <= p.max_lat_jerk_m_s3 + COMFORT_TOLERANCE).all(axis=1)
+        return self._ok(times, acc, within)
 
-
-def _evaluate_pieces(pieces: list[Piece], times: np.ndarray, orders: tuple[int, ...],
-                     sorted_times: bool = False) -> list[np.ndarray]:
-    """Derivatives of consecutive pieces starting at 0 at ``times`` [s] (held after the end: position kept,
-    derivatives 0), as :meth:`PiecewisePolynomial.evaluate` but without its generality: one power matrix per
-    piece and one product per order (the search calls this for every duration it evaluates).
-    ``sorted_times``: the times increase, so each piece's samples are a slice (found by bisection) rather
-    than a mask; the same samples either way."""
-    out = [np.zeros(times.shape) for _ in orders]
-    start = 0.0
-    count = len(pieces)
-    for index, (duration, c) in enumerate(pieces):
-        end = start + duration
-        last = index == count - 1
-        if sorted_times:
-            first = 0 if count == 1 else int(np.searchsorted(times, start, side="left"))
-            stop = int(np.searchsorted(times, end, side="right" if last else "left"))
-            inside: slice | np.ndarray = slice(first, stop)
-        elif count == 1:
-            inside = times <= end
-        else:
-            inside = (times >= start) & ((times <= end) if last else (times < end))
-        u = (times[inside] - start) / duration
-        powers = np.vander(u, c.size, increasing=True)   # u^0 .. u^(size-1), by repeated products
-        for slot, order in enumerate(orders):
-            if order < c.size:
-                out[slot][inside] = powers[:, : c.size - order] @ (c[order:] * _DERIVATIVE_FACTORS[order, order: c.size]) \
-                    / duration ** order
-        start = end
-    if 0 in orders:
-        after = slice(int(np.searchsorted(times, start, side="right")), None) if sorted_times else times > start
-        if times[after].size:
-            out[orders.index(0)][after] = float(np.sum(pieces[-1][1]))
-    return out
-
-
-_MAX_SIZE = 16  # coefficients of the highest-degree piece any planner makes (degree 15)
-_DERIVATIVE_FACTORS = np.array([[math.perm(i, order) for i in range(_MAX_SIZE)] for order in range(4)], dtype=float)
-
-
-@dataclass(frozen=True)
-class _Comfort:
-    """A transition shape's lateral acceleration at its comfort points, and whether its acceleration and
-    jerk meet a_max and j_max there."""
-
-    times: np.ndarray       # [s] from the transition's start
-    acc: np.ndarray         # [m/s2] absolute values
-    within_bounds: bool
-
-    @classmethod
-    def of(cls, pieces: list[Piece], parameters: PlannerParameters) -> "_Comfort":
-        times = comfort_times(pieces)
-        acc, jerk = comfort_values(pieces)
-        tolerance = 1e-6  # [m/s2, m/s3] the convex step meets a bound to within this
-        within = bool((acc <= parameters.max_lat_acc_m_s2 + tolerance).all()
-                      and (jerk <= parameters.max_lat_jerk_m_s3 + tolerance).all())
-        return cls(times, acc, within)
-
-
-def comfort_times(pieces: list[Piece]) -> np.ndarray:
-    """[s] COMFORT_POINTS equally spaced over the pieces, and every break: where comfort bounds are checked."""
-    return _comfort_times(tuple(duration for duration, _ in pieces))
-
-
-@lru_cache(maxsize=256)
-def _comfort_times(durations: tuple[float, ...]) -> np.ndarray:
-    breaks = [0.0]
-    for duration in durations:
-        breaks.append(breaks[-1] + duration)
-    total = breaks[-1]
-    # np.linspace(0, total, COMFORT_POINTS) exactly (its arange * step, last point set to the end), without its
-    # overhead: this runs for every shape the search checks
-    times = _COMFORT_STEPS * (total / (COMFORT_POINTS - 1))
-    times[-1] = total
-    inner = breaks[1:-1]
-    if len(inner) == 1:  # a double quintic: insert its junction unless it is a point already
-        index = int(np.searchsorted(times, inner[0]))
-        return times if index < times.size and times[index] == inner[0] else np.insert(times, index, inner[0])
-    return np.unique(np.concatenate([times, breaks])) if inner else times
-
-
-_COMFORT_STEPS = np.arange(float(COMFORT_POINTS))
-
-
-def comfort_values(pieces: list[Piece], times: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Absolute lateral acceleration [m/s2] and jerk [m/s3] of the pieces at ``times`` (default:
-    :func:`comfort_times`); at a break, of the piece that starts there. The default-time values are
-    remembered per shape (read-only arrays): a planner's shape check and the search's comfort check ask for
-    the same shape one after the other."""
-    if times is not None:
-        acc, jerk = _evaluate_pieces(pieces, times, (2, 3))
-        return np.abs(acc), np.abs(jerk)
-    key = tuple((duration, c.tobytes()) for duration, c in pieces)
-    found = _COMFORT_VALUES.get(key)
-    if found is None:
-        acc, jerk = _evaluate_pieces(pieces, comfort_times(pieces), (2, 3), sorted_times=True)
-        found = (np.abs(acc), np.abs(jerk))
-        for array in found:
-            array.flags.writeable = False
-        _COMFORT_VALUES[key] = found
-        if len(_COMFORT_VALUES) > COMFORT_CACHE_SIZE:
-            _COMFORT_VALUES.pop(next(iter(_COMFORT_VALUES)))
-    return found
-
-
-COMFORT_CACHE_SIZE = 512
-_COMFORT_VALUES: dict[tuple[tuple[float, bytes], ...], tuple[np.ndarray, np.ndarray]] = {}
-
-
-@dataclass(frozen=True)
-class _Shape:
-    """One transition shape sampled on the window grid, delayed by each of the candidate shifts (rows); the
-    delayed rows are made only where they are read (:meth:`rows`), or whole (:attr:`delayed_d`)."""
-
-    d: np.ndarray            # (n,) [m] undelayed
-    vd: np.ndarray           # (n,) [m/s]
-    shifts: np.ndarray       # (delays,) samples
-
-    @classmethod
-    def of(cls, pieces: list[Piece], n: int, dt: float, shifts: list[int]) -> "_Shape":
-        d, vd = _evaluate_pieces(pieces, dt * np.arange(n), (0, 1), sorted_times=True)
-        return cls(d, vd, np.asarray(shifts))
-
-    def rows(self, samples: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(d, vd) of every delayed row at the given sample indices, each (delays, len(samples)). A delayed
-        shape starts at rest (only rest states are delayed), so repeating sample 0 is exact."""
-        index = np.maximum(samples[None, :] - self.shifts[:, None], 0)
-        return self.d[index], self.vd[index]
-
-    @property
-    def delayed_d(self) -> np.ndarray:
-        return self.rows(np.arange(self.d.size))[0]
-
-    @property
-    def delayed_vd(self) -> np.ndarray:
-        return self.rows(np.arange(self.d.size))[1]
+    def _ok(self, times: np.ndarray, acc: np.ndarray, within: np.ndarray) -> np.ndarray:
+        """From comfort times [s] and |d''| [m/s2] (B, k) and whether a_max and j_max hold (B,)."""
+        ok = np.repeat(np.repeat(within[:, None, None], self.offsets.size, axis=1), len(self.changes), axis=2)
+        if within.any():
+            tau = self.offsets[None, :, None] + times[:, None, :]                  # (B, D, k)
+            kappa = self.parameters.max_curvature_1_m
+            for ci in self.tight:
+                speed = np.maximum(self.changes[ci].evaluate(tau, 1), MIN_CURVATURE_SPEED)
+                ok[:, :, ci] &= (acc[:, None, :] <= kappa * speed ** 2).all(axis=2)
+        return ok
 
 
 __all__ = ["Choice", "CostTerms", "TransitionSearch", "TransitionSpec", "evaluate", "jerk_integral",

@@ -140,10 +140,12 @@ def evaluate_changes(changes: list[SpeedChange], tau: np.ndarray) -> tuple[np.nd
     coefficients = np.array([c.tau_coefficients for c in changes])            # (P, 5)
     ends = np.array([c.duration for c in changes])[:, None]
     inside = np.minimum(np.maximum(tau[None, :], 0.0), ends)                   # (P, n)
-    powers = np.empty(inside.shape + (5,))                                     # (P, n, 5): 1, x, ..., x^4
-    powers[..., 0] = 1.0
-    powers[..., 1:] = inside[..., None]
-    np.cumprod(powers, axis=-1, out=powers)   # by repeated products: a fifth of the time of float powers
+    powers = np.empty((5,) + inside.shape)    # 1, x, ..., x^4 by repeated products x^k = x^(k-1) x: a fifth of
+    powers[0] = 1.0                           # the time of float powers (made power by power, then laid out
+    powers[1] = inside                        # as (P, n, 5) once)
+    for k in range(2, 5):
+        np.multiply(powers[k - 1], inside, out=powers[k])
+    powers = np.ascontiguousarray(np.moveaxis(powers, 0, -1))
     s = np.einsum("pnk,pk->pn", powers, coefficients)
     v = np.einsum("pnk,pk->pn", powers[..., :4], coefficients[:, 1:] * np.arange(1, 5))
     final = np.array([c.v1 for c in changes])[:, None]

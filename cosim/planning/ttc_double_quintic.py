@@ -34,7 +34,8 @@ from cosim.planning.base import EgoState, LateralState, Piece, Planner, PlanRequ
 from cosim.planning.convex_step import SHARED_CACHE, TRUST_RADIUS_UNBOUNDED, ConvexStepCache
 from cosim.planning.parameters import PlannerParameters
 from cosim.planning.polynomials import quintic_coefficients
-from cosim.planning.search import Choice, TransitionSearch, TransitionSpec, comfort_values, nominal_jerk
+from cosim.planning.sampled_shapes import COMFORT_TOLERANCE, comfort_values
+from cosim.planning.search import Choice, TransitionSearch, TransitionSpec, nominal_jerk
 from cosim.planning.speed_profiles import SpeedChange, profile_from_segments
 from cosim.planning.trajectory import longitudinal_profile
 from cosim.planning.transition_problem import TransitionProblem
@@ -42,8 +43,9 @@ from cosim.planning.transition_problem import TransitionProblem
 MIN_TRUST_RADIUS = 1e-3  # [m]
 MIN_SHAPE_SPEED_M_S = 0.1  # [m/s] the curvature bound reads |d''| <= kappa_max max(v, 0.1)^2
 SHAPE_CACHE_SIZE = 512   # transition shapes remembered per planner (the closed loop asks for similar ones)
-BOUND_TOLERANCE = 1e-6   # [m/s2, m/s3] a shape meets a bound to within this (the convex step's feasibility tolerance)
+BOUND_TOLERANCE = COMFORT_TOLERANCE  # [m/s2, m/s3] a shape meets a bound to within this (the convex step's)
 STEP_TOLERANCE = 1e-9    # [m] largest change of d(t_k) that counts as no step
+NO_SHAPE_MEMORY = 64     # (shift, duration) pairs without a bounded shape remembered per acceleration bound
 
 
 @dataclass
@@ -120,6 +122,11 @@ class TTCDoubleQuinticPlanner(Planner):
         super().__init__(parameters)
         self.cache = cache or SHARED_CACHE
         self._shapes: dict[tuple[LateralState, float, float, float], list[Piece]] = {}
+        # per acceleration bound: (shift D [m], duration T [s]) from rest for which no junction state meets the
+        # bounds at any junction ratio; then none does for any D' >= D and T' <= T either (a motion that met
+        # them there, scaled by D / D' and stretched to T, would meet them at (D, T): its acceleration scales
+        # by (D / D') (T' / T)^2 <= 1 and its jerk by (D / D') (T' / T)^3 <= 1 at the same collocation points)
+        self._no_bounded_shape: dict[float, list[tuple[float, float]]] = {}
         self._shape_speed = MIN_SHAPE_SPEED_M_S
 
     @property
@@ -154,23 +161,38 @@ class TTCDoubleQuinticPlanner(Planner):
     def _closed_form(self, start: LateralState, target_d: float, duration: float) -> list[Piece]:
         return [(duration, quintic_coefficients(start, (target_d, 0.0, 0.0), duration))]
 
+    @property
+    def bound_limit_m_s2(self) -> float:
+        """The closed form is the shape wherever it meets min(a_max, kappa_max v^2) (and j_max) at the speed the
+        shapes are made for (:meth:`transition`'s first test)."""
+        return _acc_limit(self.parameters, round(self._shape_speed, 3))
+
     def plan(self, request: PlanRequest) -> PlanResult:
         self._shape_speed = max(request.ego.speed, MIN_SHAPE_SPEED_M_S)  # the speed bounded shapes are made for
         return super().plan(request)
 
     def _bounded(self, start: LateralState, target_d: float, duration: float, speed: float) -> list[Piece] | None:
         parameters = self.parameters.replace(lambda_ttc=0.0)
+        at_rest = start[1] == 0.0 and start[2] == 0.0
+        shift = abs(target_d - start[0])
+        known = self._no_bounded_shape.setdefault(_acc_limit(parameters, speed), [])
+        if at_rest and any(s <= shift and t >= duration for s, t in known):
+            return None
         ego = EgoState(speed=speed)
         longitudinal = longitudinal_profile(0.0, speed, horizon_s=duration + 1.0)
         best: tuple[float, list[Piece]] | None = None
         problems = TransitionProblem.batch(parameters, ego, longitudinal, (), start, target_d,
                                            [(0.0, duration, ratio) for ratio in parameters.junction_ratios])
+        any_feasible = False
         for problem in problems:
             outcome = sequential_convex(problem, self.cache)
+            any_feasible |= outcome.feasible
             pieces = problem.pieces(outcome.z)
             if outcome.feasible and _within_bounds(pieces, self.parameters, speed) and \
                     (best is None or outcome.cost < best[0]):
                 best = (outcome.cost, pieces)
+        if at_rest and not any_feasible and len(known) < NO_SHAPE_MEMORY:
+            known.append((shift, duration))
         return best[1] if best is not None else None
 
     def refine(self, search: TransitionSearch, spec: TransitionSpec, choice: Choice,
@@ -207,8 +229,13 @@ def _within_bounds(pieces: list[Piece], parameters: PlannerParameters, speed_m_s
     """Whether the shape meets min(a_max, kappa_max v^2) at ``speed_m_s`` and j_max at the search's comfort
     points (and at every break)."""
     acc, jerk = comfort_values(pieces)
-    limit = min(parameters.max_lat_acc_m_s2, parameters.max_curvature_1_m * speed_m_s ** 2)
+    limit = _acc_limit(parameters, speed_m_s)
     return bool((acc <= limit + BOUND_TOLERANCE).all() and (jerk <= parameters.max_lat_jerk_m_s3 + BOUND_TOLERANCE).all())
+
+
+def _acc_limit(parameters: PlannerParameters, speed_m_s: float) -> float:
+    """[m/s2] min(a_max, kappa_max v^2): the lateral acceleration bound at ``speed_m_s``."""
+    return min(parameters.max_lat_acc_m_s2, parameters.max_curvature_1_m * speed_m_s ** 2)
 
 
 __all__ = ["TTCDoubleQuinticPlanner", "sequential_convex"]
