@@ -1,6 +1,6 @@
 """Planner solve time over many random lane-change cases: median and p99 per planner, ratio to quintic.
 
-Usage: .venv/bin/python benchmarks/plan_speed.py [--cases 300] [--seed 7] [--solvers ACTIVE_SET,CLARABEL]
+Usage: .venv/bin/python benchmarks/plan_speed.py [--cases 300] [--seed 7] [--solvers ACTIVE_SET,CLARABEL] [--repeat 1]
 
 Random cases: ego speed 12-30 m/s, a 3.5 m lane change left or right with nominal duration 3-6 s, and
 0-6 obstacles in the start and target lanes within 60 m with speeds around the ego's. Every planner
@@ -8,7 +8,9 @@ solves the same cases; the first solve of each planner (cvxpy compilation) is ex
 ``ttc-double-quintic`` planner runs once per convex-step solver in ``--solvers`` (the first is the
 default, PlannerParameters.solver); the others' rows are labelled with the solver. The planners take
 turns case by case (each case is planned by every planner before the next case), so a burst of load on a
-shared machine falls on all of them alike. Times are wall clock (``median_ms`` ...) and this process's CPU
+shared machine falls on all of them alike; with ``--repeat N`` every case is planned in N passes (new
+planners and emptied module-level shape caches each pass, so every pass is a first pass) and its time is
+the fastest. Times are wall clock (``median_ms`` ...) and this process's CPU
 time (``cpu_median_ms``, ``cpu_p99_ms``: what the planner computed, without the time it waited for a
 core); the load average at the start and the end is printed. The ``ttc-double-quintic[SOLVER]`` rows plan each
 case right after the default row and so find the module-level caches (comfort values, timing matrices)
@@ -46,13 +48,28 @@ def random_cases(count: int, seed: int) -> list[PlanRequest]:
     return cases
 
 
+def forget_shapes() -> None:
+    """Empty the module-level caches keyed by a case's durations and shapes (comfort points and values, the
+    timing matrices of the double quintic), so that every pass meets the cases as the first one did."""
+    from cosim.planning import sampled_shapes, transition_problem
+
+    sampled_shapes._comfort_times.cache_clear()
+    sampled_shapes._COMFORT_VALUES.clear()
+    transition_problem._timing.cache_clear()
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=300)
     parser.add_argument("--seed", type=int, default=7)
     parser.add_argument("--solvers", default="ACTIVE_SET,CLARABEL",
                         help="comma-separated convex-step solvers of ttc-double-quintic to time")
+    parser.add_argument("--repeat", type=int, default=1,
+                        help="passes over all cases, each with new planners; a case's time is its fastest pass "
+                             "(what the planner costs, without the bursts of other work on a shared machine)")
     args = parser.parse_args()
+    if args.cases < 1 or args.repeat < 1:
+        parser.error("--cases and --repeat must be at least 1")
     cases = random_cases(args.cases, args.seed)
     runs = []
     for name in PLANNERS:
@@ -62,32 +79,36 @@ def main() -> None:
                      for i, solver in enumerate(solvers)]
         else:
             runs.append((name, name, PlannerParameters()))
-    planners = {}
-    for label, name, parameters in runs:
-        planners[label] = make_planner(name, parameters)
-        try:
-            planners[label].plan(cases[0])  # warm-up: compiles the cvxpy problems
-        except PlanningError:
-            pass
     load_before = os.getloadavg()
-    wall: dict[str, list[float]] = {label: [] for label in planners}
-    cpu: dict[str, list[float]] = {label: [] for label in planners}
-    failures = {label: 0 for label in planners}
-    for request in cases:
-        for label, planner in planners.items():
-            started, started_cpu = time.perf_counter(), time.process_time()
+    labels = [label for label, _, _ in runs]
+    wall = {label: np.full((args.repeat, len(cases)), np.inf) for label in labels}
+    cpu = {label: np.full((args.repeat, len(cases)), np.inf) for label in labels}
+    failures = {label: 0 for label in labels}
+    for repetition in range(args.repeat):
+        forget_shapes()
+        planners = {}
+        for label, name, parameters in runs:
             try:
-                planner.plan(request)
+                make_planner(name, parameters).plan(cases[0])  # warm-up: compiles the cvxpy problems
             except PlanningError:
-                failures[label] += 1
-            wall[label].append(1e3 * (time.perf_counter() - started))
-            cpu[label].append(1e3 * (time.process_time() - started_cpu))
+                pass
+            planners[label] = make_planner(name, parameters)  # a new planner: no shape of the warm-up kept
+        for index, request in enumerate(cases):
+            for label, planner in planners.items():
+                started, started_cpu = time.perf_counter(), time.process_time()
+                try:
+                    planner.plan(request)
+                except PlanningError:
+                    failures[label] += repetition == 0
+                wall[label][repetition, index] = 1e3 * (time.perf_counter() - started)
+                cpu[label][repetition, index] = 1e3 * (time.process_time() - started_cpu)
     load_after = os.getloadavg()
-    results = {label: np.array(times) for label, times in wall.items()}
-    cpu_results = {label: np.array(times) for label, times in cpu.items()}
+    results = {label: times.min(axis=0) for label, times in wall.items()}
+    cpu_results = {label: times.min(axis=0) for label, times in cpu.items()}
     base, base_cpu = results["quintic"], cpu_results["quintic"]
     base_median, base_p99 = np.median(base), np.percentile(base, 99)
-    print(f"{args.cases} random cases, seed {args.seed}; 'x quintic' = ratio to the closed form in this run; "
+    passes = f", the fastest of {args.repeat} passes per case" if args.repeat > 1 else ""
+    print(f"{args.cases} random cases, seed {args.seed}{passes}; 'x quintic' = ratio to the closed form in this run; "
           f"load average (1/5/15 min) {'/'.join(f'{v:.2f}' for v in load_before)} at the start, "
           f"{'/'.join(f'{v:.2f}' for v in load_after)} at the end, on {os.cpu_count()} cores")
     print(f"{'planner':>32} {'median_ms':>10} {'p99_ms':>8} {'max_ms':>8} {'median x quintic':>17} "
