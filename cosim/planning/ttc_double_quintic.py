@@ -2,11 +2,12 @@
 
 For every transition of the manoeuvre, in order (:mod:`cosim.planning.search`, DESIGN 3):
 
-1. **search**: the start delay, the duration T and a quartic speed change are chosen by branch and bound
-   over the closed-form quintics of the candidate timings (the unconstrained jerk optimum for each T, so
-   its jerk term is a lower bound for any lateral at that timing). Candidates whose bodies would come
-   near an obstacle's are excluded; the normalised cost (jerk, TTC shortfall, time, longitudinal) ranks
-   the rest. No collision-free candidate: the transition is reported ``infeasible``.
+1. **search**: the start delay, the duration T and a quartic speed change are chosen exactly: the
+   durations whose closed-form quintic meets the comfort bounds all at once, the others (which need the
+   bounded double quintic) by branch and bound over the closed forms' costs (the unconstrained jerk
+   optimum for each T, so its jerk term is a lower bound for any lateral at that timing). Candidates whose
+   bodies would come near an obstacle's are excluded; the normalised cost (jerk, TTC shortfall, time,
+   longitudinal) ranks the rest. No collision-free candidate: the transition is reported ``infeasible``.
 2. **refinement**: when the chosen candidate still has a TTC shortfall, sequential convex programming over
    the free junction state (d_s, d'_s, d''_s) at each junction ratio T_s / T (the double quintic of the
    paper, :class:`~cosim.planning.transition_problem.TransitionProblem`): linearise the safety residuals at
