@@ -99,7 +99,8 @@ def main() -> None:
                 try:
                     planner.plan(request)
                 except PlanningError:
-                    failures[label] += repetition == 0
+                    if repetition == 0:
+                        failures[label] += 1
                 wall[label][repetition, index] = 1e3 * (time.perf_counter() - started)
                 cpu[label][repetition, index] = 1e3 * (time.process_time() - started_cpu)
     load_after = os.getloadavg()

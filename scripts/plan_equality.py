@@ -8,7 +8,7 @@ largest difference of the sampled trajectories [m] and of the costs (relative).
 The requests: the 400 random lane changes of benchmarks/plan_speed.py (seed 3), and 150 more with cars on
 their lanes and changing lanes, starts at rest and mid-motion, at 2-30 m/s (seed 11).
 
-Usage (the older version first, from its own checkout)::
+Usage (this script in both cases; PYTHONPATH picks the older code, which need not have the script)::
 
     PYTHONPATH=/path/to/old/checkout python scripts/plan_equality.py dump old.pkl
     python scripts/plan_equality.py dump new.pkl

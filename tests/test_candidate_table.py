@@ -41,8 +41,9 @@ def random_request(rng: np.random.Generator) -> PlanRequest:
 
 
 def brute_force(finder: search.TransitionSearch, spec: search.TransitionSpec):  # noqa: ANN201
-    """(cost, duration, delay, speed change target) of the cheapest admissible collision-free candidate, every
-    candidate written out on the window grid (None if none is collision-free)."""
+    """((cost, duration, delay, speed change target) of the cheapest admissible collision-free candidate or
+    None, the same of the admissible candidate with the fewest contact samples and then the lowest cost),
+    every candidate written out on the window grid."""
     p = finder.parameters
     window = finder.window(spec)
     times = window.times
@@ -54,7 +55,7 @@ def brute_force(finder: search.TransitionSearch, spec: search.TransitionSpec):  
     along = candidate_safety._longitudinal_terms(window, p, finder.ego_length, finder.ego_width, plans_s, plans_v)[2]
     j_nom = search.nominal_jerk(spec.target_d - spec.lateral[0], spec.nominal_s)
     desired = max(spec.desired_speed_m_s, search.MIN_CURVATURE_SPEED)
-    best = None
+    best = fewest = None
     for duration in finder.durations(spec):
         pieces = finder.shape(spec.lateral, spec.target_d, duration)
         acc, jerk = comfort_values(pieces)
@@ -72,8 +73,7 @@ def brute_force(finder: search.TransitionSearch, spec: search.TransitionSpec):  
                     speed = np.maximum(change.evaluate(local, 1), 0.1)
                     if not (acc <= p.max_curvature_1_m * speed ** 2).all():
                         continue
-                if (across * along[ci]).any():
-                    continue
+                contacts = float((across * along[ci]).sum())
                 shortfall = float(search.evaluate(window, p, finder.ego_length, finder.ego_width, plans_s[ci][None],
                                                   d[None], plans_v[ci][None], vd[None]).shortfall[0])
                 lag = 1.0 - np.minimum(plans_v[ci], desired) / desired
@@ -82,9 +82,11 @@ def brute_force(finder: search.TransitionSearch, spec: search.TransitionSpec):  
                         + p.lambda_longitudinal * change.jerk_integral() / j_nom
                         + (search.time_weight(p) * (delay + duration) + p.lambda_progress * lost) / spec.nominal_s
                         + p.lambda_ttc * shortfall)
-                if best is None or cost < best[0]:
+                if contacts == 0.0 and (best is None or cost < best[0]):
                     best = (cost, duration, delay, change.v1)
-    return best
+                if fewest is None or (contacts, cost) < fewest[0]:
+                    fewest = ((contacts, cost), duration, delay, change.v1)
+    return best, fewest
 
 
 PLANNERS = [("ttc-double-quintic", PlannerParameters()),
@@ -97,7 +99,8 @@ PLANNERS = [("ttc-double-quintic", PlannerParameters()),
 def test_the_search_returns_the_brute_force_minimiser(name: str, parameters: PlannerParameters, monkeypatch) -> None:
     """On random lane changes (cars on their lanes and changing lanes, starts at rest and mid-motion, low
     and highway speeds) the chosen candidate is the cheapest collision-free one of the enumeration, at
-    the same cost; and the search reports infeasible exactly when the enumeration finds none."""
+    the same cost; the search reports infeasible exactly when the enumeration finds none, and then shows
+    the candidate with the fewest contact samples, then the lowest cost."""
     rng = np.random.default_rng(2024)
     found: list[tuple[object, object]] = []
     choose = search.TransitionSearch.choose
@@ -118,16 +121,31 @@ def test_the_search_returns_the_brute_force_minimiser(name: str, parameters: Pla
         except Exception as error:  # noqa: BLE001 (a request no duration can serve raises; the oracle must agree)
             assert "comfort bounds" in str(error), error
     feasible = infeasible = 0
-    for choice, reference in found:
+    for choice, (reference, fewest) in found:
         if reference is None:
             infeasible += 1
             assert not choice.feasible
+            assert choice.terms.total == pytest.approx(fewest[0][1], rel=1e-9, abs=1e-12)
+            assert (choice.duration, choice.delay, choice.speed.v1) == pytest.approx(fewest[1:], abs=1e-9)
             continue
         feasible += 1
         assert choice.feasible
         assert choice.terms.total == pytest.approx(reference[0], rel=1e-9, abs=1e-12)
         assert (choice.duration, choice.delay, choice.speed.v1) == pytest.approx(reference[1:], abs=1e-9)
-    assert feasible >= 10
+    assert feasible >= 10 and infeasible >= 1
+
+
+def test_among_equal_costs_the_first_duration_in_the_search_order_wins(monkeypatch) -> None:
+    """lambda1 = 0 (so lambda_T = 0): every admissible candidate of an empty road with no delay and no speed
+    change costs 0, and every duration has the same lower bound, so the order is the durations' own: the
+    first admissible one wins, here 3.0 s, the first with a bounded double quintic (2.4 and 2.7 s have none),
+    although the closed-form 3.3 s and longer, judged earlier all at once, cost 0 too."""
+    request = PlanRequest(EgoState(speed=20.0), lane_change(3.5, 3.0), ())
+    for prune in (True, False):
+        monkeypatch.setattr(search, "PRUNE", prune)
+        report = make_planner("ttc-double-quintic", PlannerParameters(lambda_jerk=0.0)).plan(request).report
+        assert report.cost == 0.0
+        assert (report.durations_s, report.delays_s, report.status) == ((3.0,), (0.0,), "bounded")
 
 
 def test_lane_keeping_runs_match_the_sample_by_sample_shortfall() -> None:
@@ -199,8 +217,11 @@ def test_a_duration_without_a_bounded_shape_rules_out_longer_shifts_and_shorter_
         solved = fresh._bounded(start, target, duration, 20.0)
         fresh._no_bounded_shape.clear()
         assert (remembered is None) == (solved is None)
-    moving = planner._bounded((0.0, 0.4, 0.0), 3.5, 2.6, 20.0)  # not from rest: solved, not remembered
-    assert moving is None or len(moving) == 2
+    moving = planner._bounded((0.0, 1.2, 0.0), 3.5, 2.7, 20.0)  # not from rest: solved (there is one)
+    assert moving is not None and len(moving) == 2
+    slow = ttc_double_quintic.TTCDoubleQuinticPlanner()          # remembered per acceleration bound:
+    assert slow._bounded((0.0, 0.0, 0.0), 3.5, 4.0, 3.0) is None  # 0.9 m/s2 at 3 m/s rules out (3.5 m, 4 s)
+    assert slow._bounded((0.0, 0.0, 0.0), 3.5, 3.1, 20.0) is not None  # but not at 20 m/s (3 m/s2)
 
 
 def test_the_unbounded_trust_region_left_out_gives_the_same_step() -> None:

@@ -6,8 +6,9 @@ which the ego's lane-frame covering box comes within the margins of an obstacle'
 [m] (lane frame: s along the lane, d across it), speeds [m/s], times [s].
 
 :class:`SpeedPlanTerms` holds what depends on the speed plans only (one search builds it once per
-transition); its :meth:`~SpeedPlanTerms.table` gives the shortfall integral and the contact count of every
-(shape, delay, speed plan) candidate. Where an obstacle keeps its lateral offset over the window (every
+transition); its :meth:`~SpeedPlanTerms.shortfall` gives the shortfall integral of every (shape, delay,
+speed plan) candidate and :meth:`~SpeedPlanTerms.contacts` the contact count of the candidates of given
+(shape, delay) rows. Where an obstacle keeps its lateral offset over the window (every
 obstacle on its lane), the samples at which the ego's body overlaps it laterally form a few runs of the
 shape's own time, the same runs for every delay shifted by the delay, so its shortfall integral is a
 difference of prefix sums per run; only the lane-changing obstacles and the contacts (the samples where the

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cached_property, lru_cache
+from functools import lru_cache
 
 import numpy as np
 
@@ -27,7 +27,7 @@ COMFORT_TOLERANCE = 1e-6     # [m/s2, m/s3] a shape meets a bound to within this
 
 
 def sample_pieces(pieces: list[Piece], times: np.ndarray, orders: tuple[int, ...],
-                     sorted_times: bool = False) -> list[np.ndarray]:
+                  sorted_times: bool = False) -> list[np.ndarray]:
     """Derivatives of consecutive pieces starting at 0 at ``times`` [s] (held after the end: position kept,
     derivatives 0), as :meth:`PiecewisePolynomial.evaluate` but without its generality: one power matrix per
     piece and one product per order (the search calls this for every duration it evaluates).
@@ -205,13 +205,6 @@ class ShapeBatch:
         index = np.maximum(samples[None, :] - self.shifts[delay_rows][:, None], 0)
         return self.d[shape_rows[:, None], index], self.vd[shape_rows[:, None], index]
 
-    def row(self, index: int) -> Shape:
-        return Shape(self.d[index], self.vd[index], self.shifts)
-
-    @cached_property
-    def both(self) -> np.ndarray:
-        """(2, B, n): d and vd stacked (one gather reads both)."""
-        return np.stack([self.d, self.vd])
 
 
 def single_pieces(pieces: list[list[Piece]]) -> bool:

@@ -17,8 +17,8 @@ window for all candidates of a transition, so their costs compare like with like
   L/2 |sin a| + W/2 |cos a|, a its heading from its velocity), grown by ``collision_margin_m`` along the
   lane and ``lateral_margin_m`` across it, and by half the distance the two move relative to each other
   in one sample step (so nothing passes unseen between samples). A transition with no collision-free
-  candidate gives an *infeasible* choice (``feasible = False``): the candidate whose first predicted
-  contact comes latest, for display only; the controller must not drive it.
+  candidate gives an *infeasible* choice (``feasible = False``): the admissible candidate with the fewest
+  contact samples, then the lowest cost, for display only; the controller must not drive it.
 
 **Cost (dimensionless; every term reported by name).** With D the lateral displacement, T_nom the nominal
 duration and J_nom = 720 D^2 / T_nom^5 the jerk integral of the nominal closed-form lane change:
@@ -254,7 +254,7 @@ class TransitionSearch:
         ordered = [int(ti) for ti in np.argsort(bounds.reshape(len(durations), -1).min(axis=1), kind="stable")]
         admit = _Admission(p, spec, delays, changes, speed_v.min(axis=1))
         best: _Best | None = None
-        tables: list[tuple[list[int], ShapeBatch, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+        tables: list[_Judged] = []
         evaluated = 0
 
         def judge(indices: list[int], batch: ShapeBatch, ok: np.ndarray) -> None:
@@ -268,26 +268,26 @@ class TransitionSearch:
             contacts = np.full(totals.shape, np.nan)                           # made row by row, below
             admitted = int(ok.sum())
             evaluated += admitted
-            tables.append((indices, batch, ok, shortfall, contacts, totals))
+            tables.append(_Judged(indices, batch, ok, shortfall, contacts, totals))
             costs = np.where(ok, totals, np.inf).ravel()
             order = np.argsort(costs, kind="stable")[:admitted]   # ties: (duration, delay, change) order
             plans, delays_count = totals.shape[2], totals.shape[1]
-            known = np.zeros(totals.shape[0] * delays_count, dtype=bool)
+            rows_done = np.zeros(totals.shape[0] * delays_count, dtype=bool)   # (shape, delay) rows with contacts
             start, size = 0, CONTACT_CHUNK
             while start < order.size:
                 if best is not None and costs[order[start]] > best.total:
                     return
-                part = order[start: start + size]
-                rows = np.unique(part // plans)
-                rows = rows[~known[rows]]
+                next_candidates = order[start: start + size]
+                rows = np.unique(next_candidates // plans)
+                rows = rows[~rows_done[rows]]
                 if rows.size:
                     shape_rows, delay_rows = np.divmod(rows, delays_count)
                     contacts[shape_rows, delay_rows] = longitudinal.contacts(
                         batch, shape_rows, delay_rows, self.ego_length, p.lateral_margin_m, dt)
-                    known[rows] = True
-                free = contacts.ravel()[part] == 0.0
+                    rows_done[rows] = True
+                free = contacts.ravel()[next_candidates] == 0.0
                 if free.any():
-                    row, di, ci = np.unravel_index(int(part[int(np.argmax(free))]), totals.shape)
+                    row, di, ci = np.unravel_index(int(next_candidates[int(np.argmax(free))]), totals.shape)
                     found = _Best(float(totals[row, di, ci]), ordered.index(indices[row]), indices[row], int(di),
                                   int(ci), float(shortfall[row, di, ci]))
                     if best is None or found.key < best.key:
@@ -298,25 +298,26 @@ class TransitionSearch:
         # the durations whose shape is the cheap one, all at once
         comfort = batch_comfort([pieces[ti] for ti in ordered]) if single_pieces(pieces) else None  # times, acc, jerk
         if self.bound_shape == self.shape:
-            same = np.ones(len(ordered), dtype=bool)
+            shape_is_bound = np.ones(len(ordered), dtype=bool)
         elif self.bound_limit_m_s2 is not None and comfort is not None:
-            same = (comfort[1] <= self.bound_limit_m_s2 + COMFORT_TOLERANCE).all(axis=1) & \
+            shape_is_bound = (comfort[1] <= self.bound_limit_m_s2 + COMFORT_TOLERANCE).all(axis=1) & \
                 (comfort[2] <= p.max_lat_jerk_m_s3 + COMFORT_TOLERANCE).all(axis=1)
         else:
-            same = np.zeros(len(ordered), dtype=bool)
-        at_once = [ti for ti, keep in zip(ordered, same) if keep]
+            shape_is_bound = np.zeros(len(ordered), dtype=bool)
+        at_once = [ti for ti, keep in zip(ordered, shape_is_bound) if keep]
         if at_once:
             group = [pieces[ti] for ti in at_once]
-            ok = admit.batch(*(part[same] for part in comfort)) if comfort is not None else \
+            ok = admit.batch(*(part[shape_is_bound] for part in comfort)) if comfort is not None else \
                 np.array([admit.one(g) for g in group])
             judge(at_once, ShapeBatch.of(group, n, dt, shifts), ok)
         # the others one by one, in the order of their lower bounds, while one can still beat the best
         for position, ti in enumerate(ordered):
             if ti in at_once:
                 continue
+            # a candidate beats the best with a lower cost, or with the same cost from an earlier duration
             if best is not None and PRUNE and (float(bounds[ti].min()), position) >= best.key[:2]:
                 break
-            if best is not None and PRUNE and float(floors[ti].min()) >= best.total:
+            if best is not None and PRUNE and (float(floors[ti].min()), position) >= best.key[:2]:
                 continue   # no candidate of this duration can beat the best (its shape is not even made)
             if self.bound_shape != self.shape:
                 pieces[ti] = self.shape(spec.lateral, spec.target_d, durations[ti])
@@ -326,10 +327,10 @@ class TransitionSearch:
                 jerk_terms[ti] = jerk_term
             ok = admit.one(pieces[ti])
             if best is not None and PRUNE:
-                ok &= floors[ti] < best.total
+                ok &= (floors[ti] < best.total) | ((floors[ti] == best.total) & (position < best.position))
             if ok.any():
                 judge([ti], ShapeBatch.of([pieces[ti]], n, dt, shifts), ok[None])
-        admissible = sum(int(table[2].sum()) for table in tables)
+        admissible = sum(int(table.admitted.sum()) for table in tables)
         if admissible == 0:
             raise PlanningError(
                 f"no duration in {durations[0]:.2f}-{durations[-1]:.2f} s meets the comfort bounds "
@@ -344,8 +345,8 @@ class TransitionSearch:
         terms = CostTerms(float(jerk_terms[ti]), p.lambda_ttc * shortfall_value, time_term, float(lon_terms[ci]),
                           shortfall_value)
         chosen = pieces[ti]
-        indices, batch = next((table[0], table[1]) for table in tables if ti in table[0])
-        chosen_d = batch.d[indices.index(ti)][np.maximum(np.arange(n) - shifts[di], 0)]   # its lateral offset, delayed
+        judged = next(table for table in tables if ti in table.durations)
+        chosen_d = judged.shapes.d[judged.durations.index(ti)][np.maximum(np.arange(n) - shifts[di], 0)]  # delayed
         min_ttc = longitudinal.min_ttc(window, self.ego_width, ci, chosen_d)
         two = len(chosen) == 2
         status = ("bounded" if two and self.shape_is_bounded else "closed_form") if feasible else "infeasible"
@@ -390,12 +391,26 @@ class TransitionSearch:
         return terms, bool(result.first_contact[0] < 0), float(result.min_ttc[0])
 
 
-def _fallback(tables: list, ordered: list[int]) -> tuple[int, int, int, float]:
+@dataclass(frozen=True)
+class _Judged:
+    """The candidates of some durations as :meth:`TransitionSearch.choose` judged them, each array
+    (durations, delays, speed changes)."""
+
+    durations: list[int]      # duration indices, in the search's order
+    shapes: ShapeBatch
+    admitted: np.ndarray      # meets the comfort bounds (and the pruning bound)
+    shortfall: np.ndarray     # [s]
+    contacts: np.ndarray      # contact samples; NaN where not needed (rows after the cheapest free candidate)
+    totals: np.ndarray        # cost
+
+
+def _fallback(tables: list[_Judged], ordered: list[int]) -> tuple[int, int, int, float]:
     """(duration, delay, change, shortfall [s]) of the candidate to show when none is collision-free: the
     fewest contact samples, then the lowest cost; among equals the first in the search's order."""
     found: tuple | None = None
-    for indices, _, ok, shortfall, contacts, totals in tables:
-        for row, ti in enumerate(indices):
+    for table in tables:
+        ok, shortfall, contacts, totals = table.admitted, table.shortfall, table.contacts, table.totals
+        for row, ti in enumerate(table.durations):
             blocked = ok[row] & (contacts[row] > 0)
             if not blocked.any():
                 continue
