@@ -168,12 +168,17 @@ class PlanClock:
         again: 6.009 m/s3 in highway 1600 veh/h/lane seed 27 at d62830d.)"""
         if not math.isfinite(junction_m):
             return False
-        last, before = self.moves
-        along = math.copysign(1.0, last)
-        closed_form_s = 2.0 * math.sqrt(abs(last) / dt / jerk_m_s3) / STOP_PROFILE_SHARE
-        stop_s = max(closed_form_s, lateral_stop(along * last, along * before, dt, jerk_m_s3)[0],
-                     JUNCTION_STOP_FLOOR_S)
+        closed_form_s, simulated_s, _ = self.stop_times(math.copysign(1.0, self.moves[0]), dt, jerk_m_s3)
+        stop_s = max(closed_form_s, simulated_s, JUNCTION_STOP_FLOOR_S)
         return junction_m <= speed_m_s * (stop_s + 2.0 * dt)
+
+    def stop_times(self, along: float, dt: float, jerk_m_s3: float) -> tuple[float, float, float]:
+        """A jerk-limited lateral stop from the commanded motion (the last two moves) towards ``along`` (+-1):
+        (its time by the closed form 2 sqrt(|v| / j) / STOP_PROFILE_SHARE [s], its time by
+        :func:`lateral_stop` [s], the simulated stop's first move [m])."""
+        closed_form_s = 2.0 * math.sqrt(abs(self.moves[0]) / dt / jerk_m_s3) / STOP_PROFILE_SHARE
+        simulated_s, _, first = lateral_stop(along * self.moves[0], along * self.moves[1], dt, jerk_m_s3)
+        return closed_form_s, simulated_s, first
 
     def rate_ease_in(self, plan: ActivePlan, now: float, dt: float, jerk_m_s3: float) -> float:
         """Largest rise [-] of the clock's rate this step: the last rise plus at most b, and no more than lets
@@ -239,14 +244,12 @@ class PlanClock:
         if abs(move) < 1e-9:
             return None
         along, jerk = math.copysign(1.0, move), jerk_m_s3
-        lateral_speed = abs(self.moves[0]) / dt
-        stop_s = 2.0 * math.sqrt(lateral_speed / jerk) / STOP_PROFILE_SHARE
-        stop_m = 0.5 * lateral_speed * stop_s
         # the stop starting now, from the commanded motion (at rest: none, as the closed form): its time and
         # its first move (never more than the plan's); and the stop after the coming move, whose distance
         # the lateral motion needs if it goes on this step (from rest the plan accelerates towards the car)
-        simulated_s, _, first = lateral_stop(along * self.moves[0], along * self.moves[1], dt, jerk)
-        stop_s, stopping = max(stop_s, simulated_s), min(abs(move), first)
+        closed_form_s, simulated_s, first = self.stop_times(along, dt, jerk)
+        stop_m = 0.5 * (abs(self.moves[0]) / dt) * closed_form_s
+        stop_s, stopping = max(closed_form_s, simulated_s), min(abs(move), first)
         stop_m = abs(move) + max(stop_m, lateral_stop(abs(move), along * self.moves[0], dt, jerk)[1])
         horizon = stop_s + SIDESWIPE_LOOKAHEAD_S
         risk = None
